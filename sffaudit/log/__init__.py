@@ -31,3 +31,10 @@ __all__ = [
     "TrafficLights",
     "VehicleSpec",
 ]
+
+# MCAP recording: writer, reader, info (appended; import order keeps the types above first).
+from sffaudit.log.info import info  # noqa: E402
+from sffaudit.log.reader import RunLog, read  # noqa: E402
+from sffaudit.log.writer import RunWriter  # noqa: E402
+
+__all__ += ["RunLog", "RunWriter", "info", "read"]

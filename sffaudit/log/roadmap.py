@@ -100,7 +100,9 @@ class RoadMap:
         return self.points[self.lane_start[lane] : self.lane_start[lane + 1]]
 
     # ----------------------------------------------------------------- queries
-    def pose_at(self, lane: np.ndarray, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def pose_at(
+        self, lane: np.ndarray, s_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Centre-line point and heading at arc length `s_m` of `lane`, vectorised.
 
         lane: (M,) int, s_m: (M,) float [m], clipped to [0, length]. Returns x, y [m] and

@@ -41,7 +41,9 @@ class ActorFlag(enum.IntFlag):
     COLLIDED = 2  # involved in a collision, stopped, waiting to be removed
     LANE_CHANGING = 4
     IGNORING_LIGHTS = 8  # an aggressive driver decided to run this light
-    IGNORING_VEHICLES = 16  # an aggressive driver ignores the surroundings (e.g. forced lane change)
+    IGNORING_VEHICLES = (
+        16  # an aggressive driver ignores the surroundings (e.g. forced lane change)
+    )
 
 
 class LightState(enum.IntEnum):

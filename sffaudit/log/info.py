@@ -1,0 +1,105 @@
+"""info(path): what a recording holds, cheaply (from the MCAP summary section when present)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+
+from sffaudit.errors import InputFileError, LogFormatError
+from sffaudit.log import reader
+from sffaudit.log.types import RunMeta
+from sffaudit.log.writer import RUN_END_METADATA, RUN_METADATA, STATE_TOPIC
+
+
+def _describe(
+    path: Path,
+    meta: RunMeta,
+    channels: dict[str, dict[str, Any]],
+    duration_s: float,
+    end: dict[str, Any] | None,
+    complete: bool,
+    truncated: bool,
+) -> dict[str, Any]:
+    scenario = dict(meta.scenario)
+    return {
+        "path": str(path),
+        "size_bytes": path.stat().st_size,
+        "schema_version": meta.schema_version,
+        "source": meta.source,
+        "channels": channels,
+        "steps": channels.get(STATE_TOPIC, {}).get("messages", 0),
+        "duration_s": duration_s,
+        "dt_s": meta.dt_s,
+        "scenario": scenario.get("name"),
+        "aggression": scenario.get("aggression"),
+        "policy": meta.policy,
+        "seed": meta.seed,
+        "ego_id": meta.ego_id,
+        "git_commit": meta.git_commit,
+        "complete": complete,
+        "truncated": truncated,
+        "interrupted": bool(end.get("interrupted", False)) if end else False,
+        "end": end,
+    }
+
+
+def _from_summary(path: Path) -> dict[str, Any] | None:
+    """The description from the summary section, or None if the file has no readable one."""
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        try:
+            mcap = SeekingReader(f, record_size_limit=size)
+            summary = mcap.get_summary()
+            if summary is None or summary.statistics is None:
+                return None
+            metadata = {m.name: dict(m.metadata) for m in mcap.iter_metadata()}
+        except (McapError, ValueError, OSError, EOFError):
+            return None
+    if RUN_METADATA not in metadata:
+        return None
+    where = str(path)
+    meta_dict = reader._json_record(metadata[RUN_METADATA].get("json"), f"{where}: run metadata")
+    if not isinstance(meta_dict, dict):
+        raise LogFormatError(f"{where}: the 'run' metadata is not a JSON object.")
+    try:
+        meta = RunMeta.from_dict(meta_dict)
+    except TypeError as exc:
+        raise LogFormatError(f"{where}: the 'run' metadata lacks fields ({exc}).") from None
+    end = None
+    if RUN_END_METADATA in metadata:
+        end = reader._json_record(metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
+    stats = summary.statistics
+    channels = {
+        ch.topic: {
+            "schema": summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else "",
+            "messages": int(stats.channel_message_counts.get(cid, 0)),
+        }
+        for cid, ch in sorted(summary.channels.items())
+    }
+    duration = (
+        (stats.message_end_time - stats.message_start_time) / 1e9 if stats.message_count else 0.0
+    )
+    return _describe(path, meta, channels, duration, end, end is not None, False)
+
+
+def info(path: str | Path) -> dict[str, Any]:
+    """Describe a recording: channels (schema name, message count), steps, duration [s],
+    scenario name and aggression, policy, seed, complete/truncated/interrupted.
+
+    Uses the summary section when the file has one; a truncated file is read in full (up to
+    its last whole chunk) instead. Raises `InputFileError` / `LogFormatError` like `read`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"{path} does not exist or is not a file; give an .mcap recording.")
+    described = _from_summary(path)
+    if described is not None:
+        return described
+    run = reader.read(path, allow_truncated=True)
+    channels = {topic: dict(c) for topic, c in sorted(run.channels.items())}
+    return _describe(
+        path, run.meta, channels, reader.duration_s(run), run.end, run.complete, run.truncated
+    )

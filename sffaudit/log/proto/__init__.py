@@ -1,0 +1,1 @@
+"""Generated protobuf module of the recording schemas (`make proto` regenerates it)."""

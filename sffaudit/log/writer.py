@@ -1,0 +1,277 @@
+"""RunWriter: one run -> one MCAP file (zstd chunks, protobuf messages).
+
+Layout: header, metadata `run` (RunMeta JSON), attachment `town.json` (RoadMap JSON), then the
+chunks of `/sim/state`, `/sim/lights`, `/ego/decision`, `/sim/events` (and optional viz
+channels), then metadata `run_end` and the summary. The file is written in place, chunk by
+chunk, so a hard kill leaves a prefix that `sffaudit.log.read` recovers up to its last whole
+chunk. Nothing in the file depends on the wall clock: same input, byte-identical file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+import numpy as np
+from google.protobuf.descriptor import FileDescriptor
+from google.protobuf.descriptor_pb2 import FileDescriptorSet
+from google.protobuf.message import Message as ProtoMessage
+from mcap.writer import CompressionType, Writer
+
+from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit.log import codec
+from sffaudit.log.roadmap import RoadMap
+from sffaudit.log.types import (
+    SCHEMA_VERSION,
+    ActorStates,
+    Decision,
+    Event,
+    RunMeta,
+    TrafficLights,
+)
+
+STATE_TOPIC = "/sim/state"
+LIGHTS_TOPIC = "/sim/lights"
+DECISION_TOPIC = "/ego/decision"
+EVENTS_TOPIC = "/sim/events"
+SCENE_TOPIC = "/viz/scene"
+TF_TOPIC = "/tf"
+RUN_METADATA = "run"
+RUN_END_METADATA = "run_end"
+TOWN_ATTACHMENT = "town.json"
+MCAP_PROFILE = ""  # no ROS profile: plain protobuf channels
+MCAP_LIBRARY = f"sffaudit-log/{SCHEMA_VERSION}"
+
+_CORE_CHANNELS = (
+    (STATE_TOPIC, "ActorStates"),
+    (LIGHTS_TOPIC, "TrafficLights"),
+    (DECISION_TOPIC, "Decision"),
+    (EVENTS_TOPIC, "Event"),
+)
+
+
+def dumps_json(obj: Any, what: str) -> str:
+    """Deterministic strict JSON (sorted keys, no NaN); numpy values become numbers/lists."""
+
+    def default(o: Any) -> Any:
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, (set, frozenset)):
+            return sorted(o)
+        if hasattr(o, "items"):
+            return dict(o.items())
+        if isinstance(o, Path):
+            return str(o)
+        raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+    try:
+        return json.dumps(obj, sort_keys=True, allow_nan=False, default=default)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"The {what} cannot be written as JSON ({exc}).") from None
+
+
+def file_descriptor_set(message_class: Any) -> FileDescriptorSet:
+    """The .proto files defining `message_class` and their dependencies, dependencies first
+    (the `protobuf` schema encoding of MCAP)."""
+    fds = FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: FileDescriptor) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        fd.CopyToProto(fds.file.add())
+
+    add(message_class.DESCRIPTOR.file)
+    return fds
+
+
+def _ns(t_s: float) -> int:
+    """Seconds -> integer nanoseconds (MCAP log_time), rounded to the nearest ns."""
+    if not math.isfinite(t_s) or t_s < 0:
+        raise ValueError(f"time {t_s!r} s is not a finite non-negative number")
+    return int(round(t_s * 1e9))
+
+
+class RunWriter:
+    """Write one run to `path` as MCAP.
+
+    `force` allows overwriting an existing file (else `OutputExistsError`). `viz` enables the
+    Foxglove channels: `write_message` on `/viz/...` and `/tf` is a no-op unless `viz=True`, so
+    callers can check `writer.viz` to skip building scene messages. `chunk_size` [bytes] is the
+    uncompressed size at which a chunk is compressed and written (what a hard kill can lose).
+    Use as a context manager: an exception or Ctrl-C inside `with` closes the file with
+    `interrupted=True` and re-raises.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        meta: RunMeta,
+        road_map: RoadMap,
+        *,
+        force: bool = False,
+        viz: bool = False,
+        chunk_size: int = 1 << 20,
+    ) -> None:
+        self.path = Path(path)
+        self.viz = bool(viz)
+        self.steps_written = 0
+        self._closed = False
+        self._last_step: int | None = None
+        if meta.schema_version != SCHEMA_VERSION:
+            raise ConfigError(
+                f"RunMeta.schema_version is {meta.schema_version}, but this sffaudit writes "
+                f"schema version {SCHEMA_VERSION}; build the meta with SCHEMA_VERSION."
+            )
+        if self.path.is_dir():
+            raise OutputExistsError(f"{self.path} is a directory; give a file path for the log.")
+        if self.path.exists() and not force:
+            raise OutputExistsError(
+                f"{self.path} already exists; pass --force to overwrite it or choose another path."
+            )
+        meta_json = dumps_json(meta.to_dict(), "run metadata")
+        town_json = dumps_json(road_map.to_json_dict(), "road map (town.json)")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile=MCAP_PROFILE, library=MCAP_LIBRARY)
+        self._mcap.add_metadata(RUN_METADATA, {"json": meta_json})
+        self._mcap.add_attachment(
+            create_time=0,
+            log_time=0,
+            name=TOWN_ATTACHMENT,
+            media_type="application/json",
+            data=town_json.encode("utf-8"),
+        )
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
+        self._counts: dict[str, int] = {}
+        self._core_ids = tuple(
+            self._channel(topic, getattr(codec.pb, name)) for topic, name in _CORE_CHANNELS
+        )
+
+    # ------------------------------------------------------------------ channels
+    def _channel(self, topic: str, message_class: Any) -> int:
+        """Channel id of `topic`, registering its schema (once per file) and the channel."""
+        name = message_class.DESCRIPTOR.full_name
+        known = self._channels.get(topic)
+        if known is not None:
+            if known[1] != name:
+                raise ValueError(f"topic {topic} carries {known[1]}, not {name}")
+            return known[0]
+        schema_id = self._schemas.get(name)
+        if schema_id is None:
+            fds = file_descriptor_set(message_class)
+            schema_id = self._mcap.register_schema(
+                name=name, encoding="protobuf", data=fds.SerializeToString(deterministic=True)
+            )
+            self._schemas[name] = schema_id
+        channel_id = self._mcap.register_channel(
+            topic=topic, message_encoding="protobuf", schema_id=schema_id
+        )
+        self._channels[topic] = (channel_id, name)
+        self._counts[topic] = 0
+        return channel_id
+
+    def _add(self, topic: str, channel_id: int, log_time_ns: int, data: bytes) -> None:
+        seq = self._counts[topic]
+        self._mcap.add_message(
+            channel_id=channel_id,
+            log_time=log_time_ns,
+            data=data,
+            publish_time=log_time_ns,
+            sequence=seq & 0xFFFFFFFF,
+        )
+        self._counts[topic] = seq + 1
+
+    def message_count(self, topic: str) -> int:
+        """Messages written so far on `topic` (0 if the channel does not exist)."""
+        return self._counts.get(topic, 0)
+
+    # ------------------------------------------------------------------ writing
+    def write_step(
+        self,
+        step: int,
+        t_s: float,
+        states: ActorStates,
+        lights: TrafficLights | None = None,
+        decision: Decision | None = None,
+        events: Sequence[Event] = (),
+    ) -> None:
+        """Write one step: `/sim/state` always; lights, decision and events when given.
+
+        Steps must increase. Raises `InvalidStateError` if a state value is NaN/inf.
+        """
+        self._check_open()
+        step = int(step)
+        if self._last_step is not None and step <= self._last_step:
+            raise ValueError(f"step {step} does not follow step {self._last_step}")
+        t_ns = _ns(float(t_s))
+        state_ch, lights_ch, decision_ch, events_ch = self._core_ids
+        self._add(STATE_TOPIC, state_ch, t_ns, codec.encode_states(step, t_s, states))
+        if lights is not None:
+            self._add(LIGHTS_TOPIC, lights_ch, t_ns, codec.encode_lights(step, t_s, lights))
+        if decision is not None:
+            self._add(DECISION_TOPIC, decision_ch, t_ns, codec.encode_decision(decision, t_s))
+        for ev in events:
+            self._add(EVENTS_TOPIC, events_ch, _ns(float(ev.t_s)), codec.encode_event(ev))
+        self._last_step = step
+        self.steps_written += 1
+
+    def write_message(self, topic: str, message: ProtoMessage, log_time_ns: int) -> None:
+        """Write any protobuf message on `topic` (e.g. `foxglove.SceneUpdate` on `/viz/scene`).
+
+        Registers its schema and channel on first use. Viz topics (`/viz/...`, `/tf`) are
+        skipped unless the writer was opened with `viz=True`.
+        """
+        self._check_open()
+        if not self.viz and (topic.startswith("/viz/") or topic == TF_TOPIC):
+            return
+        channel_id = self._channel(topic, type(message))
+        self._add(
+            topic, channel_id, int(log_time_ns), message.SerializeToString(deterministic=True)
+        )
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ValueError(f"RunWriter for {self.path} is closed")
+
+    # ------------------------------------------------------------------ closing
+    def close(self, interrupted: bool = False, reason: str = "") -> None:
+        """Write metadata `run_end` and the summary, then close the file. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            end = {
+                "steps_written": self.steps_written,
+                "interrupted": bool(interrupted),
+                "reason": str(reason),
+            }
+            self._mcap.add_metadata(RUN_END_METADATA, {"json": dumps_json(end, "run_end")})
+            self._mcap.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc is None:
+            self.close()
+        else:
+            self.close(interrupted=True, reason=repr(exc))

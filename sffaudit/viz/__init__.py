@@ -1,0 +1,1 @@
+"""Viewers' formats: the Foxglove scene channel helpers (and the rerun .rrd export)."""
