@@ -1,0 +1,36 @@
+"""RSS (Responsibility-Sensitive Safety) from scratch, with ad-rss-lib's conventions.
+
+Pure functions over numpy arrays: safe distances (`formulas`), constellations built from our
+lane-based world (`constellation`, `world`), the check with per-object reasons and the
+history-dependent proper response (`check`). ad-rss itself is only the test reference.
+"""
+
+from sffaudit.rss.check import ProperResponse, RssChecker, RssResult, check, resolve_response
+from sffaudit.rss.constellation import Constellations
+from sffaudit.rss.dynamics import (
+    RssDynamics,
+    ego_vehicle_dynamics,
+    other_vehicle_dynamics,
+    standing_other_dynamics,
+)
+from sffaudit.rss.formulas import (
+    safe_lateral_distance,
+    safe_longitudinal_distance_opposite_direction,
+    safe_longitudinal_distance_same_direction,
+)
+
+__all__ = [
+    "Constellations",
+    "ProperResponse",
+    "RssChecker",
+    "RssDynamics",
+    "RssResult",
+    "check",
+    "ego_vehicle_dynamics",
+    "other_vehicle_dynamics",
+    "resolve_response",
+    "safe_lateral_distance",
+    "safe_longitudinal_distance_opposite_direction",
+    "safe_longitudinal_distance_same_direction",
+    "standing_other_dynamics",
+]
