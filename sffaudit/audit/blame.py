@@ -1,0 +1,193 @@
+"""Collision blame: who left the SFF constraint first before contact, beside the nuPlan-style
+geometric class.
+
+The verdict for a collision between A and B at step k_c:
+1. SFF: each actor's constraint margins against the other over the window [k_c - W, k_c]
+   (pair rows with rho > 0; rho = 0 means zero force and a satisfied constraint). The actor that
+   violated first (margin < -tol) is at fault; if both started violating within `tie_s` of each
+   other, the tie is broken by a traffic rule broken in the window (a red light), then by geometry.
+2. Geometry (nuPlan's taxonomy), from A's point of view: stopped_ego (A at standstill: not at
+   fault), stopped_track (B at standstill: A at fault), active_front (A's front hit B), active_rear
+   (B hit A from behind: not at fault), active_lateral (side contact: the actor moving towards the
+   other laterally is at fault).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sffaudit.log.types import StateSeries
+
+STOPPED_MPS = 0.1
+
+
+def geometric_class(series: StateSeries, row: int, col_a: int, col_b: int) -> str:
+    """nuPlan-style class of a contact at `row` from actor A's point of view."""
+    va, vb = series.speed[row, col_a], series.speed[row, col_b]
+    if va < STOPPED_MPS:
+        return "stopped_ego"
+    if vb < STOPPED_MPS:
+        return "stopped_track"
+    c, s = np.cos(series.yaw[row, col_a]), np.sin(series.yaw[row, col_a])
+    dx = series.x[row, col_b] - series.x[row, col_a]
+    dy = series.y[row, col_b] - series.y[row, col_a]
+    x_rel, y_rel = c * dx + s * dy, -s * dx + c * dy
+    half_l = 0.5 * (series.length[row, col_a] + series.length[row, col_b])
+    half_w = 0.5 * (series.width[row, col_a] + series.width[row, col_b])
+    if abs(x_rel) / half_l >= abs(y_rel) / half_w:
+        return "active_front" if x_rel > 0 else "active_rear"
+    return "active_lateral"
+
+
+def _geometric_fault(series: StateSeries, row: int, col_a: int, col_b: int, cls: str) -> list[int]:
+    """Column(s) at fault by geometry alone."""
+    if cls == "stopped_ego":
+        return [] if series.speed[row, col_b] < STOPPED_MPS else [col_b]
+    if cls == "stopped_track":
+        return [col_a]
+    if cls == "active_front":
+        # A's front hit B; if B's front also points at A (head-on), both share it.
+        back = geometric_class(series, row, col_b, col_a)
+        return [col_a, col_b] if back == "active_front" else [col_a]
+    if cls == "active_rear":
+        return [col_b]
+    # Lateral: the one whose velocity points more towards the other is at fault.
+    dx = series.x[row, col_b] - series.x[row, col_a]
+    dy = series.y[row, col_b] - series.y[row, col_a]
+    n = np.hypot(dx, dy) or 1.0
+    toward_a = (
+        series.speed[row, col_a]
+        * (np.cos(series.yaw[row, col_a]) * dx + np.sin(series.yaw[row, col_a]) * dy)
+        / n
+    )
+    toward_b = (
+        -series.speed[row, col_b]
+        * (np.cos(series.yaw[row, col_b]) * dx + np.sin(series.yaw[row, col_b]) * dy)
+        / n
+    )
+    return [col_a] if toward_a >= toward_b else [col_b]
+
+
+def _first_violation(
+    pairs: pd.DataFrame, actor: int, other: int, lo: int, hi: int, tol: float
+) -> dict[str, Any]:
+    """First step in [lo, hi] where `actor` violated its constraint against `other`."""
+    if pairs.empty:
+        return {"first_step": None, "min_margin": 0.0, "steps": 0}
+    a_is = (pairs["a_id"] == actor) & (pairs["b_id"] == other)
+    b_is = (pairs["b_id"] == actor) & (pairs["a_id"] == other)
+    win = (pairs["step"] >= lo) & (pairs["step"] <= hi)
+    margins = pd.concat(
+        [
+            pairs.loc[a_is & win, ["step", "margin_a"]].rename(columns={"margin_a": "m"}),
+            pairs.loc[b_is & win, ["step", "margin_b"]].rename(columns={"margin_b": "m"}),
+        ]
+    ).sort_values("step")
+    bad = margins[margins["m"] < -tol]
+    if bad.empty:
+        return {
+            "first_step": None,
+            "min_margin": float(margins["m"].min()) if len(margins) else 0.0,
+            "steps": 0,
+        }
+    return {
+        "first_step": int(bad["step"].iloc[0]),
+        "min_margin": float(bad["m"].min()),
+        "steps": int(len(bad)),
+    }
+
+
+def blame(
+    series: StateSeries,
+    collisions: list[dict[str, Any]],
+    pairs: pd.DataFrame,
+    events: list[dict[str, Any]],
+    *,
+    dt_s: float,
+    window_s: float = 3.0,
+    tie_s: float = 0.25,
+    tol: float = 1e-6,
+) -> list[dict[str, Any]]:
+    """Add the blame verdict to each collision dict (needs step, row, a_id, b_id); returns them."""
+    window = int(round(window_s / dt_s))
+    tie = int(round(tie_s / dt_s))
+    out = []
+    for c in collisions:
+        a_id, b_id, step, row = c["a_id"], c["b_id"], c["step"], c["row"]
+        ca, cb = series.column(a_id), series.column(b_id)
+        cls = geometric_class(series, row, ca, cb)
+        va = _first_violation(pairs, a_id, b_id, step - window, step, tol)
+        vb = _first_violation(pairs, b_id, a_id, step - window, step, tol)
+        red = {
+            e["actor"]
+            for e in events
+            if e["kind"] == "red_light" and step - window <= e["step"] <= step
+        }
+        basis, at_fault = "", []
+        fa, fb = va["first_step"], vb["first_step"]
+        if fa is not None or fb is not None:
+            if fb is None or (fa is not None and fa < fb - tie):
+                at_fault, basis = [a_id], "sff"
+            elif fa is None or fb < fa - tie:
+                at_fault, basis = [b_id], "sff"
+            else:  # both left the constraint at about the same time
+                runners = [x for x in (a_id, b_id) if x in red]
+                if len(runners) == 1:
+                    at_fault, basis = runners, "sff+red_light"
+                else:
+                    at_fault = [
+                        int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)
+                    ]
+                    basis = "sff+geometry"
+        else:
+            at_fault = [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)]
+            basis = "geometry"
+        verdict = _verdict_text(a_id, b_id, cls, va, vb, at_fault, basis, red, dt_s)
+        out.append(
+            {
+                **c,
+                "geometric_class": cls,
+                "violation_a": va,
+                "violation_b": vb,
+                "red_light_runners": sorted(red & {a_id, b_id}),
+                "at_fault": at_fault,
+                "basis": basis,
+                "verdict": verdict,
+            }
+        )
+    return out
+
+
+def _verdict_text(
+    a: int,
+    b: int,
+    cls: str,
+    va: dict,
+    vb: dict,
+    at_fault: list[int],
+    basis: str,
+    red: set[int],
+    dt_s: float,
+) -> str:
+    def viol(actor: int, v: dict) -> str:
+        if v["first_step"] is None:
+            return f"#{actor} kept the SFF constraint"
+        return (
+            f"#{actor} left the SFF constraint at step {v['first_step']} "
+            f"(min margin {v['min_margin']:.3g}, {v['steps']} steps)"
+        )
+
+    who = " and ".join(f"#{x}" for x in at_fault) if at_fault else "nobody"
+    parts = [
+        f"{who} at fault ({basis})",
+        viol(a, va),
+        viol(b, vb),
+        f"geometry: {cls.replace('_', ' ')} from #{a}'s view",
+    ]
+    runners = sorted(red & {a, b})
+    if runners:
+        parts.append("red light run by " + ", ".join(f"#{x}" for x in runners))
+    return "; ".join(parts) + "."

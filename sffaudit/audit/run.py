@@ -1,0 +1,185 @@
+"""`audit(run_log, config) -> AuditResult`: the whole offline review of one log.
+
+Works from the log alone (states, road map, lights, recorded decisions and events); it never
+imports the simulator, so it audits logs the simulator did not make (SUMO imports).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sffaudit.audit.blame import blame
+from sffaudit.audit.collisions import find_collisions
+from sffaudit.audit.consistency import check_consistency
+from sffaudit.audit.geometry import ego_ttc
+from sffaudit.audit.moments import select_moments
+from sffaudit.audit.result import AuditConfig, AuditResult
+from sffaudit.audit.sff_replay import ego_view, recompute_pairs
+from sffaudit.audit.summary import build_summary
+from sffaudit.audit.triggers import detect_triggers
+from sffaudit.log import read
+from sffaudit.log.reader import RunLog
+from sffaudit.metrics import MetricContext, compute_metrics
+from sffaudit.sff import SffConfig
+
+
+def audit_file(path: str | Path, config: AuditConfig | None = None) -> AuditResult:
+    """Read a log (recovering a truncated one) and audit it."""
+    return audit(read(path), config or AuditConfig())
+
+
+def _ego_kinematics(log: RunLog, ego_col: int) -> pd.DataFrame:
+    s = log.states
+    T = s.n_steps
+    if ego_col < 0:
+        nan = np.full(T, np.nan)
+        cols = ("ego_x", "ego_y", "ego_yaw", "ego_speed_mps", "ego_accel_mps2", "ego_steer_rad")
+        return pd.DataFrame({c: nan for c in cols} | {"ego_jerk_mps3": nan})
+    accel = s.accel[:, ego_col]
+    jerk = np.zeros(T)
+    if T > 1:
+        jerk[1:] = np.diff(accel) / np.maximum(np.diff(s.t_s), 1e-9)
+    return pd.DataFrame(
+        {
+            "ego_x": s.x[:, ego_col],
+            "ego_y": s.y[:, ego_col],
+            "ego_yaw": s.yaw[:, ego_col],
+            "ego_speed_mps": s.speed[:, ego_col],
+            "ego_accel_mps2": accel,
+            "ego_steer_rad": s.steer[:, ego_col],
+            "ego_jerk_mps3": jerk,
+        }
+    )
+
+
+def _decision_columns(log: RunLog) -> pd.DataFrame:
+    """The recorded decision of each step (NaN / "" where a step has none)."""
+    steps = pd.DataFrame({"step": log.states.steps})
+    d = log.decisions
+    if d.empty:
+        return steps.assign(
+            decision_accel_mps2=np.nan,
+            decision_nominal_mps2=np.nan,
+            decision_steer_rad=np.nan,
+            decision_rationale="",
+        ).drop(columns="step")
+    d = d.drop_duplicates("step", keep="last").rename(
+        columns={
+            "accel_mps2": "decision_accel_mps2",
+            "nominal_accel_mps2": "decision_nominal_mps2",
+            "steer_rad": "decision_steer_rad",
+            "rationale": "decision_rationale",
+        }
+    )
+    keep = ["step", "decision_accel_mps2", "decision_nominal_mps2", "decision_steer_rad",
+            "decision_rationale"]
+    merged = steps.merge(d[keep], on="step", how="left")
+    merged["decision_rationale"] = merged["decision_rationale"].fillna("")
+    return merged.drop(columns="step")
+
+
+def _event_dicts(log: RunLog) -> list[dict[str, Any]]:
+    if log.events.empty:
+        return []
+    recs = log.events.to_dict("records")
+    for e in recs:
+        e["step"], e["actor"], e["other"] = int(e["step"]), int(e["actor"]), int(e["other"])
+        e["kind"] = str(e["kind"])
+        e["tags"] = []
+    return recs
+
+
+def sff_config_for(config: AuditConfig) -> SffConfig:
+    """The SFF parameters the audit recomputes with."""
+    return SffConfig(procedure=config.sff_procedure)  # type: ignore[arg-type]
+
+
+def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
+    """Recompute SFF and RSS for every step of `log`, find and blame collisions, tag triggering
+    conditions, check the recorded decisions, compute the metrics."""
+    config = config or AuditConfig()
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal t
+        now = time.perf_counter()
+        timings[name] = now - t
+        t = now
+
+    series = log.states
+    ego_id = int(log.meta.ego_id)
+    ego_col = series.column(ego_id) if ego_id >= 0 else -1
+    if ego_col < 0:
+        ego_id = -1
+    sff_config = sff_config_for(config)
+    if config.claimed_sets == "predictor":
+        from sffaudit.audit.predictor_claims import recompute_pairs_predictor
+
+        pairs, any_max = recompute_pairs_predictor(log, sff_config, config.predictor_path)
+    else:
+        pairs, any_max = recompute_pairs(series, log.road_map, log.meta.vehicle_specs, sff_config)
+    lap("sff")
+    steps = pd.DataFrame({"step": series.steps, "t_s": series.t_s})
+    steps = pd.concat([steps, _ego_kinematics(log, ego_col)], axis=1)
+    steps = pd.concat([steps, ego_view(pairs, series, ego_id)], axis=1)
+    steps["any_max_rho"] = any_max
+    if ego_col >= 0:
+        ttc, ttc_actor = ego_ttc(series, ego_col, config.ttc_horizon_s)
+    else:
+        ttc, ttc_actor = np.full(series.n_steps, np.inf), np.full(series.n_steps, -1)
+    steps["min_ttc_s"], steps["ttc_actor"] = ttc, ttc_actor
+    lap("ttc")
+    rss_cols = None
+    if config.rss and ego_col >= 0:
+        from sffaudit.audit.rss_replay import replay_rss
+
+        rss_cols = replay_rss(log, ego_col)
+    if rss_cols is None:
+        steps["rss_valid"] = False
+        steps["rss_dangerous"] = False
+        steps["rss_actor"] = -1
+        steps["rss_lon_safe_m"] = np.nan
+        steps["rss_lon_current_m"] = np.nan
+    else:
+        steps = pd.concat([steps, rss_cols], axis=1)
+    lap("rss")
+    steps = pd.concat([steps, _decision_columns(log)], axis=1)
+    events = _event_dicts(log)
+    collisions = find_collisions(series, log.events)
+    collisions = blame(
+        series, collisions, pairs, events, dt_s=log.dt_s, window_s=config.blame_window_s,
+        tol=0.0,
+    )
+    triggers = detect_triggers(series, events, pairs, log.road_map, ego_id,
+                               hard_brake_mps2=config.hard_brake_mps2)
+    window = int(round(config.blame_window_s / log.dt_s))
+    for c in collisions:
+        c["triggers"] = sorted(
+            {tag for tr in triggers if c["step"] - window <= tr["step"] <= c["step"]
+             for tag in tr["tags"]}
+        )
+    events = sorted(events + triggers, key=lambda e: (e["step"], e["kind"]))
+    lap("collisions_blame_triggers")
+    consistency = check_consistency(log, steps, pairs, sff_config, ego_col)
+    steps["consistent"] = consistency.pop("per_step")
+    lap("consistency")
+    ctx = MetricContext(
+        steps=steps, pairs=pairs, events=events, collisions=collisions, dt_s=log.dt_s,
+        ego_id=ego_id, hard_brake_mps2=config.hard_brake_mps2,
+    )
+    metrics = compute_metrics(ctx)
+    moments = select_moments(steps, [c for c in collisions if ego_id < 0 or ego_id in (c["a_id"], c["b_id"])],
+                             top_k=config.top_k, hard_brake_mps2=config.hard_brake_mps2)
+    lap("metrics_moments")
+    summary = build_summary(log, config, sff_config, metrics, collisions, consistency, timings)
+    return AuditResult(
+        log=log, config=config, steps=steps, pairs=pairs, events=events, collisions=collisions,
+        consistency=consistency, metrics=metrics, moments=moments, summary=summary,
+        timings_s=timings,
+    )

@@ -1,0 +1,116 @@
+"""SFF recomputed for every step of a log: rho, forces and constraint margins for every pair,
+and the ego's per-step view of them."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sffaudit.log.roadmap import RoadMap
+from sffaudit.log.types import ActorKind, StateSeries
+from sffaudit.sff import SffConfig, audit_pairs
+
+# Used only for kinds a log's metadata does not describe (for example imported OTHER actors).
+DEFAULT_BRAKE_MPS2 = 6.0
+DEFAULT_WHEELBASE_FRACTION = 0.6
+DEFAULT_LENGTH_M = 4.7
+
+
+def spec_tables(
+    vehicle_specs: Mapping[str, Mapping[str, Any]], kinds: np.ndarray, brake: str = "max"
+) -> tuple[dict[int, float], dict[int, float]]:
+    """(brake_mps2_by_kind, wheelbase_m_by_kind) for every kind in `kinds`, from the run
+    metadata's vehicle specs; `brake` is "max" or "comfort"."""
+    key = "max_brake_mps2" if brake == "max" else "comfort_brake_mps2"
+    brake_by: dict[int, float] = {}
+    wheel_by: dict[int, float] = {}
+    for k in {int(x) for x in np.unique(kinds)} | {int(ActorKind.OTHER)}:
+        spec = vehicle_specs.get(str(k))
+        if spec is not None:
+            brake_by[k] = float(spec[key])
+            wheel_by[k] = float(spec["wheelbase_m"])
+        else:
+            brake_by[k] = DEFAULT_BRAKE_MPS2
+            wheel_by[k] = DEFAULT_WHEELBASE_FRACTION * DEFAULT_LENGTH_M
+    return brake_by, wheel_by
+
+
+def recompute_pairs(
+    series: StateSeries,
+    road_map: RoadMap,
+    vehicle_specs: Mapping[str, Mapping[str, Any]],
+    config: SffConfig,
+) -> tuple[pd.DataFrame, np.ndarray]:
+    """Every pair-step with rho > 0 (with forces and margins) and the per-row max rho (T,)."""
+    brake_by, wheel_by = spec_tables(vehicle_specs, series.kind[series.valid])
+    res = audit_pairs(
+        series,
+        road_map,
+        config,
+        brake_mps2_by_kind=brake_by,
+        wheelbase_by_kind=wheel_by,
+        with_force=True,
+    )
+    pairs = pd.DataFrame(res.columns)
+    row_of = np.searchsorted(series.steps, pairs["step"].to_numpy())
+    pairs.insert(1, "t_s", series.t_s[row_of])
+    return pairs, res.step_max_rho
+
+
+def ego_view(pairs: pd.DataFrame, series: StateSeries, ego_id: int) -> pd.DataFrame:
+    """Per row of the series: the ego's max rho and the actor behind it, its force, the ego's
+    minimum constraint margin and whether it violated the constraint (margin < 0)."""
+    T = series.n_steps
+    out = {
+        "ego_max_rho": np.zeros(T),
+        "ego_rho_actor": np.full(T, -1, dtype=np.int64),
+        "ego_force_px": np.zeros(T),
+        "ego_force_py": np.zeros(T),
+        "ego_min_margin": np.full(T, np.inf),
+        "ego_violation": np.zeros(T, dtype=bool),
+        "n_pairs": np.zeros(T, dtype=np.int64),
+    }
+    if not pairs.empty:
+        rows_all = np.searchsorted(series.steps, pairs["step"].to_numpy())
+        np.add.at(out["n_pairs"], rows_all, 1)
+    if ego_id < 0 or pairs.empty:
+        out["ego_min_margin"][:] = np.nan
+        return pd.DataFrame(out)
+    is_a = pairs["a_id"].to_numpy() == ego_id
+    is_b = pairs["b_id"].to_numpy() == ego_id
+    sel = is_a | is_b
+    if not sel.any():
+        out["ego_min_margin"][:] = np.nan
+        return pd.DataFrame(out)
+    p = pairs[sel]
+    a_side = is_a[sel]
+    other = np.where(a_side, p["b_id"], p["a_id"])
+    margin = np.where(a_side, p["margin_a"], p["margin_b"])
+    fx = -np.where(a_side, p["grad_a_px"], p["grad_b_px"])
+    fy = -np.where(a_side, p["grad_a_py"], p["grad_b_py"])
+    rows = np.searchsorted(series.steps, p["step"].to_numpy())
+    rho = p["rho"].to_numpy()
+    # Highest rho per row: sort by (row, rho) and keep each row's last entry.
+    order = np.lexsort((rho, rows))
+    last = np.ones(order.size, dtype=bool)
+    last[:-1] = rows[order][1:] != rows[order][:-1]
+    best = order[last]
+    r = rows[best]
+    out["ego_max_rho"][r] = rho[best]
+    out["ego_rho_actor"][r] = other[best]
+    out["ego_force_px"][r] = fx[best]
+    out["ego_force_py"][r] = fy[best]
+    np.minimum.at(out["ego_min_margin"], rows, np.nan_to_num(margin, nan=np.inf))
+    out["ego_violation"] = out["ego_min_margin"] < 0
+    out["ego_min_margin"][~np.isfinite(out["ego_min_margin"])] = np.nan
+    return pd.DataFrame(out)
+
+
+def policy_rho_at(
+    log: Any, ego_col: int, rows: np.ndarray, other_ids: np.ndarray, params: Mapping[str, Any]
+) -> np.ndarray:
+    """Placeholder until the sff policy records its parameters (see consistency)."""
+    raise NotImplementedError

@@ -1,0 +1,180 @@
+"""`sffaudit bench speed`: how fast each stage runs, with peers measured in the same run.
+
+Measured on one process (one core): world steps/s without and with recording, each ego policy's
+cost per step, reading a log, auditing it (forces included) and writing its report; SUMO with
+collision checks (and with FCD output) and highway-env as peers, with ratios.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from sffaudit.bench.peers import highway_env_steps_per_second, sumo_steps_per_second
+
+
+def machine_description() -> str:
+    """CPU model, core count, memory, Python and numpy versions."""
+    model = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = ""
+    try:
+        kb = int(Path("/proc/meminfo").read_text().split()[1])
+        mem = f", {kb / 2**20:.0f} GiB RAM"
+    except (OSError, ValueError, IndexError):
+        pass
+    return (
+        f"{model}, {os.cpu_count()} cores{mem}, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, {platform.system()} {platform.machine()}"
+    )
+
+
+def policy_cost_us(
+    policy: str, steps: int, seed: int = 0, aggression: str = "intermediate"
+) -> float:
+    """Mean wall time of `decide()` per step [us] for an ego policy in the running town."""
+    from sffaudit.policies import make_policy
+    from sffaudit.record import scenario_config
+    from simulator.world import World
+
+    world = World(scenario_config(aggression))
+    obs = world.reset(seed)
+    pol = make_policy(policy)
+    pol.reset(obs)
+    spent = 0.0
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        d = pol.decide(obs)
+        spent += time.perf_counter() - t0
+        res = world.step(d.accel_mps2, d.steer_rad)
+        obs = res.observation
+        if res.done:
+            obs = world.reset(seed + 1000)
+            pol.reset(obs)
+    return spent / steps * 1e6
+
+
+def run_speed_bench(
+    steps: int = 2000, out_path: Path | None = None, echo: Callable[[str], None] = print
+) -> str:
+    """Run every measurement, return (and write to `out_path`) a Markdown table."""
+    from simulator.bench import world_steps_per_second
+
+    from sffaudit.audit import AuditConfig, audit
+    from sffaudit.log import read
+    from sffaudit.record import record_run
+    from sffaudit.report import write_report
+
+    rows: list[tuple[str, str, str]] = []
+
+    def add(name: str, value: str, note: str = "") -> None:
+        rows.append((name, value, note))
+        echo(f"  {name}: {value} {note}")
+
+    echo("measuring our world ...")
+    world_sps = world_steps_per_second(n_steps=steps, seed=0)
+    add("world step, 51 vehicles", f"{world_sps:,.0f} steps/s", "no recording, ego policy none")
+    with tempfile.TemporaryDirectory() as tmp:
+        log_path = Path(tmp) / "bench.mcap"
+        summary = record_run(
+            log_path, policy="none", aggression="intermediate", seed=0, steps=5000, force=True
+        )
+        rec_sps = summary.steps_per_s
+        add(
+            "world + recording (MCAP, zstd)",
+            f"{rec_sps:,.0f} steps/s",
+            f"{summary.steps} steps, {log_path.stat().st_size / 1e6:.1f} MB",
+        )
+        auto = record_run(
+            Path(tmp) / "auto.mcap",
+            policy="autopilot",
+            aggression="intermediate",
+            seed=0,
+            steps=5000,
+            force=True,
+        )
+        t0 = time.perf_counter()
+        run_log = read(auto.path)
+        read_s = time.perf_counter() - t0
+        add(
+            "read a log",
+            f"{read_s:.3f} s",
+            f"{run_log.states.n_steps} steps x {run_log.states.n_actors} actors",
+        )
+        t0 = time.perf_counter()
+        result = audit(run_log, AuditConfig())
+        audit_s = time.perf_counter() - t0
+        add(
+            "audit a log (SFF with forces, RSS, blame)",
+            f"{audit_s:.3f} s",
+            f"{run_log.states.n_steps / audit_s:,.0f} steps/s "
+            f"vs recording {auto.steps_per_s:,.0f} steps/s",
+        )
+        for stage, secs in result.timings_s.items():
+            add(f"  audit stage: {stage}", f"{secs:.3f} s")
+        t0 = time.perf_counter()
+        write_report(result, Path(tmp) / "report", rrd=True)
+        add("write report (html, parquet, rrd)", f"{time.perf_counter() - t0:.3f} s")
+    echo("measuring policies ...")
+    for policy in ("none", "autopilot", "rss", "sff"):
+        try:
+            add(
+                f"policy {policy}: decide()",
+                f"{policy_cost_us(policy, min(steps, 1000)):,.0f} us/step",
+            )
+        except Exception as exc:  # a policy that is not available must not hide the others
+            add(f"policy {policy}: decide()", "n/a", f"{type(exc).__name__}: {exc}")
+    echo("measuring SUMO ...")
+    sumo = sumo_steps_per_second(steps)
+    sumo_fcd = sumo_steps_per_second(steps, fcd=True)
+    if sumo is None:
+        add("SUMO", "not installed", "pip install -e .[peers]")
+    else:
+        add(
+            "SUMO 3x3 grid, collision checks",
+            f"{sumo['steps_per_s']:,.0f} steps/s",
+            f"{sumo['vehicles_mean']:.0f} vehicles on average",
+        )
+        add("SUMO with FCD output", f"{sumo_fcd['steps_per_s']:,.0f} steps/s")
+        add(
+            "ratio ours (with recording) / SUMO (collision checks)",
+            f"{rec_sps / sumo['steps_per_s']:.2f}x",
+        )
+        add(
+            "ratio ours (with recording) / SUMO (FCD output)",
+            f"{rec_sps / sumo_fcd['steps_per_s']:.2f}x",
+        )
+    echo("measuring highway-env ...")
+    hw = highway_env_steps_per_second(60)
+    if hw is None:
+        add("highway-env", "not installed", "pip install -e .[peers]")
+    else:
+        add("highway-env highway-v0, 50 vehicles", f"{hw:,.1f} steps/s")
+        add("ratio ours (with recording) / highway-env", f"{rec_sps / hw:,.0f}x")
+    lines = [
+        "# sffaudit bench speed",
+        "",
+        f"Machine: {machine_description()}. One process, one core; peers measured in the same run.",
+        "",
+        "| measurement | value | note |",
+        "|---|---|---|",
+        *[f"| {a} | {b} | {c} |" for a, b, c in rows],
+        "",
+    ]
+    text = "\n".join(lines)
+    if out_path is not None:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        out_path.write_text(text)
+    return text

@@ -1,0 +1,178 @@
+"""Run the town simulator with an ego policy and record every step to MCAP.
+
+The only module that joins the simulator and the log: `simulator` knows nothing of policies or
+logs, and the log knows nothing of the simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit.log import SCHEMA_VERSION, EventKind, RunMeta
+from sffaudit.log.writer import RunWriter
+from sffaudit.policies import make_policy
+from sffaudit.provenance import git_commit, package_versions
+
+ProgressFn = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class RecordSummary:
+    """What a recording did. `collision_step` is the step of the ego's collision (None if none);
+    `steps_per_s` is wall-clock throughput of simulate + decide + write."""
+
+    path: Path
+    policy: str
+    aggression: str
+    seed: int
+    steps: int
+    arrivals: int
+    collision_step: int | None
+    interrupted: bool
+    wall_s: float
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_s if self.wall_s > 0 else float("inf")
+
+    def one_line(self) -> str:
+        coll = (
+            f"ego collision at step {self.collision_step}"
+            if self.collision_step is not None
+            else "no ego collision"
+        )
+        state = " (INTERRUPTED)" if self.interrupted else ""
+        return (
+            f"{self.path}: {self.steps} steps, {self.arrivals} arrivals, {coll}, "
+            f"{self.steps_per_s:,.0f} steps/s{state}"
+        )
+
+
+def scenario_config(aggression: str = "no", n_npcs: int = 50, dt_s: float = 0.05) -> Any:
+    """The simulator's ScenarioConfig for an aggression level name."""
+    from simulator.config import AggressionLevel, ScenarioConfig
+
+    return ScenarioConfig(aggression=AggressionLevel.named(aggression), n_npcs=n_npcs, dt_s=dt_s)
+
+
+def record_run(
+    out_path: str | Path,
+    *,
+    policy: str = "autopilot",
+    aggression: str = "no",
+    seed: int = 0,
+    steps: int = 5000,
+    n_npcs: int = 50,
+    viz: bool = False,
+    force: bool = False,
+    policy_params: Mapping[str, Any] | None = None,
+    progress: ProgressFn | None = None,
+) -> RecordSummary:
+    """Simulate `steps` steps (or until the ego collides) and write the MCAP log to `out_path`.
+
+    Step k's row holds the state at t = k * dt and the ego decision taken on it; events of the
+    transition k -> k+1 are logged at step k+1. Raises `OutputExistsError` if the file exists and
+    not `force`, `ConfigError` for an unknown policy or aggression level.
+    """
+    from simulator.world import World
+
+    out_path = Path(out_path)
+    if steps <= 0:
+        raise ConfigError(f"--steps must be positive, got {steps}.")
+    if out_path.exists() and not force:
+        raise OutputExistsError(f"{out_path} exists; pass --force to overwrite it.")
+    params = dict(policy_params or {})
+    ego_policy = make_policy(policy, **params)
+    config = scenario_config(aggression, n_npcs=n_npcs)
+    world = World(config)
+    obs = world.reset(seed)
+    ego_policy.reset(obs)
+    meta = RunMeta(
+        schema_version=SCHEMA_VERSION,
+        source="sffaudit-sim",
+        seed=int(seed),
+        dt_s=float(config.dt_s),
+        steps_planned=int(steps),
+        policy=policy,
+        policy_params=_jsonable(getattr(ego_policy, "params", params)),
+        scenario=config.to_dict(),
+        ego_id=int(obs.states.id[obs.ego_index]),
+        vehicle_specs=config.vehicle_specs(),
+        package_versions=package_versions(),
+        git_commit=git_commit(),
+    )
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    arrivals = 0
+    collision_step: int | None = None
+    events: list = []
+    start = time.perf_counter()
+    k = 0
+    with RunWriter(out_path, meta, world.road_map, force=force, viz=viz) as writer:
+        scene = _scene_writer(writer, world.road_map) if viz else None
+        for k in range(steps):
+            decision = ego_policy.decide(obs)
+            writer.write_step(k, obs.t_s, obs.states, obs.lights, decision, events)
+            if scene is not None:
+                scene(k, obs.t_s, obs.states)
+            if progress is not None and (k % 100 == 0 or k == steps - 1):
+                progress(k + 1, steps)
+            result = world.step(decision.accel_mps2, decision.steer_rad)
+            events = list(result.events)
+            obs = result.observation
+            arrivals += sum(
+                1 for e in events if e.kind == EventKind.ARRIVAL and e.actor == meta.ego_id
+            )
+            if result.done:
+                collision_step = k + 1
+                # The state at contact and the collision event are the log's last row.
+                final = ego_policy.decide(obs)
+                writer.write_step(k + 1, obs.t_s, obs.states, obs.lights, final, events)
+                k += 1
+                break
+        steps_done = k + 1
+    wall_s = time.perf_counter() - start
+    return RecordSummary(
+        path=out_path,
+        policy=policy,
+        aggression=aggression,
+        seed=int(seed),
+        steps=steps_done,
+        arrivals=arrivals,
+        collision_step=collision_step,
+        interrupted=False,
+        wall_s=wall_s,
+    )
+
+
+def _scene_writer(writer: RunWriter, road_map: Any) -> Callable[[int, float, Any], None]:
+    """A callable writing the Foxglove scene channels each step."""
+    from sffaudit.viz.foxglove_scene import SceneBuilder
+
+    builder = SceneBuilder(road_map)
+
+    def write(step: int, t_s: float, states: Any) -> None:
+        for topic, message in builder.messages(step, t_s, states):
+            writer.write_message(topic, message, int(round(t_s * 1e9)))
+
+    return write
+
+
+def _jsonable(value: Any) -> Any:
+    """Policy parameters as plain JSON types (dataclasses become dicts)."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _jsonable(dataclasses.asdict(value))
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float | int | str | bool) or value is None:
+        return value
+    return str(value)
