@@ -34,7 +34,12 @@ def find_collisions(
         ia, ib = int(series.ids[a]), int(series.ids[b])
         key = (min(ia, ib), max(ia, ib))
         found.setdefault(key, []).append(
-            {"row": int(r), "step": int(series.steps[r]), "penetration_m": float(pen), "source": "geometry"}
+            {
+                "row": int(r),
+                "step": int(series.steps[r]),
+                "penetration_m": float(pen),
+                "source": "geometry",
+            }
         )
     if not log_events.empty:
         coll = log_events[log_events["kind"] == "collision"]

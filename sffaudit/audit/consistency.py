@@ -40,7 +40,8 @@ def _control_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, n
         return applicable, ok
     dec = pd.DataFrame({"step": s.steps}).merge(
         d.drop_duplicates("step", keep="last")[["step", "accel_mps2", "steer_rad"]],
-        on="step", how="left",
+        on="step",
+        how="left",
     )
     a_dec = np.clip(dec["accel_mps2"].to_numpy(), -spec["max_brake_mps2"], spec["max_accel_mps2"])
     st_dec = np.clip(dec["steer_rad"].to_numpy(), -spec["max_steer_rad"], spec["max_steer_rad"])
@@ -64,7 +65,8 @@ def _rss_check(log: RunLog, steps: pd.DataFrame, tol: float) -> tuple[np.ndarray
         return applicable, ok
     dec = steps[["step", "rss_actor", "rss_lon_safe_m"]].merge(
         d.drop_duplicates("step", keep="last")[["step", "binding_actor", "term.lon_safe_m"]],
-        on="step", how="left",
+        on="step",
+        how="left",
     )
     rec = dec["term.lon_safe_m"].to_numpy()
     same = (dec["binding_actor"].to_numpy() == dec["rss_actor"].to_numpy()) & (
@@ -76,8 +78,11 @@ def _rss_check(log: RunLog, steps: pd.DataFrame, tol: float) -> tuple[np.ndarray
     return applicable, ok
 
 
-def _sff_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Recompute the recorded (ego, binding actor) rho with the policy's SFF parameters."""
+def _sff_check(
+    log: RunLog, ego_col: int, tol: float, max_checked: int = 300
+) -> tuple[np.ndarray, np.ndarray]:
+    """Recompute the recorded (ego, binding actor) rho with the policy's SFF parameters, on at
+    most `max_checked` of the steps that have a binding actor."""
     from sffaudit.audit.sff_replay import policy_rho_at
 
     s = log.states
@@ -91,6 +96,8 @@ def _sff_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, np.nd
     d = d[(d["binding_actor"] >= 0) & np.isfinite(d["rho"])]
     if d.empty:
         return applicable, ok
+    if len(d) > max_checked:  # an evenly spaced, deterministic sample keeps the audit fast
+        d = d.iloc[np.unique(np.linspace(0, len(d) - 1, max_checked).round().astype(int))]
     rows = np.searchsorted(s.steps, d["step"].to_numpy())
     recomputed = policy_rho_at(log, ego_col, rows, d["binding_actor"].to_numpy(), params)
     good = _close(recomputed, d["rho"].to_numpy(), tol)
@@ -100,7 +107,11 @@ def _sff_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, np.nd
 
 
 def check_consistency(
-    log: RunLog, steps: pd.DataFrame, pairs: pd.DataFrame, sff_config: SffConfig, ego_col: int,
+    log: RunLog,
+    steps: pd.DataFrame,
+    pairs: pd.DataFrame,
+    sff_config: SffConfig,
+    ego_col: int,
     tol: float = 0.05,
 ) -> dict[str, Any]:
     """Summary dict (n_compared, n_flagged per check, worst flagged steps) plus `per_step` (T,)

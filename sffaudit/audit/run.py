@@ -76,8 +76,13 @@ def _decision_columns(log: RunLog) -> pd.DataFrame:
             "rationale": "decision_rationale",
         }
     )
-    keep = ["step", "decision_accel_mps2", "decision_nominal_mps2", "decision_steer_rad",
-            "decision_rationale"]
+    keep = [
+        "step",
+        "decision_accel_mps2",
+        "decision_nominal_mps2",
+        "decision_steer_rad",
+        "decision_rationale",
+    ]
     merged = steps.merge(d[keep], on="step", how="left")
     merged["decision_rationale"] = merged["decision_rationale"].fillna("")
     return merged.drop(columns="step")
@@ -153,16 +158,26 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     events = _event_dicts(log)
     collisions = find_collisions(series, log.events)
     collisions = blame(
-        series, collisions, pairs, events, dt_s=log.dt_s, window_s=config.blame_window_s,
+        series,
+        collisions,
+        pairs,
+        events,
+        dt_s=log.dt_s,
+        window_s=config.blame_window_s,
         tol=0.0,
     )
-    triggers = detect_triggers(series, events, pairs, log.road_map, ego_id,
-                               hard_brake_mps2=config.hard_brake_mps2)
+    triggers = detect_triggers(
+        series, events, pairs, log.road_map, ego_id, hard_brake_mps2=config.hard_brake_mps2
+    )
     window = int(round(config.blame_window_s / log.dt_s))
     for c in collisions:
         c["triggers"] = sorted(
-            {tag for tr in triggers if c["step"] - window <= tr["step"] <= c["step"]
-             for tag in tr["tags"]}
+            {
+                tag
+                for tr in triggers
+                if c["step"] - window <= tr["step"] <= c["step"]
+                for tag in tr["tags"]
+            }
         )
     events = sorted(events + triggers, key=lambda e: (e["step"], e["kind"]))
     lap("collisions_blame_triggers")
@@ -170,16 +185,33 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     steps["consistent"] = consistency.pop("per_step")
     lap("consistency")
     ctx = MetricContext(
-        steps=steps, pairs=pairs, events=events, collisions=collisions, dt_s=log.dt_s,
-        ego_id=ego_id, hard_brake_mps2=config.hard_brake_mps2,
+        steps=steps,
+        pairs=pairs,
+        events=events,
+        collisions=collisions,
+        dt_s=log.dt_s,
+        ego_id=ego_id,
+        hard_brake_mps2=config.hard_brake_mps2,
     )
     metrics = compute_metrics(ctx)
-    moments = select_moments(steps, [c for c in collisions if ego_id < 0 or ego_id in (c["a_id"], c["b_id"])],
-                             top_k=config.top_k, hard_brake_mps2=config.hard_brake_mps2)
+    moments = select_moments(
+        steps,
+        [c for c in collisions if ego_id < 0 or ego_id in (c["a_id"], c["b_id"])],
+        top_k=config.top_k,
+        hard_brake_mps2=config.hard_brake_mps2,
+    )
     lap("metrics_moments")
     summary = build_summary(log, config, sff_config, metrics, collisions, consistency, timings)
     return AuditResult(
-        log=log, config=config, steps=steps, pairs=pairs, events=events, collisions=collisions,
-        consistency=consistency, metrics=metrics, moments=moments, summary=summary,
+        log=log,
+        config=config,
+        steps=steps,
+        pairs=pairs,
+        events=events,
+        collisions=collisions,
+        consistency=consistency,
+        metrics=metrics,
+        moments=moments,
+        summary=summary,
         timings_s=timings,
     )

@@ -109,8 +109,54 @@ def ego_view(pairs: pd.DataFrame, series: StateSeries, ego_id: int) -> pd.DataFr
     return pd.DataFrame(out)
 
 
+def future_lanes(series: StateSeries, col: int, row: int, max_lanes: int = 8) -> np.ndarray:
+    """The distinct lanes actor `col` drives from `row` on, in order (its realised route)."""
+    lanes = series.lane[row:, col][series.valid[row:, col]]
+    if lanes.size == 0:
+        return np.zeros(0, dtype=np.int32)
+    change = np.ones(lanes.size, dtype=bool)
+    change[1:] = lanes[1:] != lanes[:-1]
+    seq = lanes[change]
+    return seq[seq >= 0][:max_lanes].astype(np.int32)
+
+
 def policy_rho_at(
     log: Any, ego_col: int, rows: np.ndarray, other_ids: np.ndarray, params: Mapping[str, Any]
 ) -> np.ndarray:
-    """Placeholder until the sff policy records its parameters (see consistency)."""
-    raise NotImplementedError
+    """rho between the ego and `other_ids[i]` at log row `rows[i]`, recomputed with the SFF
+    policy's own parameters (`policy_params`: "sff" SffConfig fields, "ego_reaction_s",
+    "other_reaction_s", "brake"), the ego holding the recorded decision's acceleration during
+    its reaction time and following the lanes it actually drove next. (M,) [m^2 s]."""
+    from sffaudit.sff import build_lane_table, ego_rho_for_accels
+
+    series = log.states
+    config = SffConfig(**dict(params["sff"]))
+    lanes = build_lane_table(log.road_map, config.lane_step_m, config.path_lanes)
+    brake_by, _ = spec_tables(
+        log.meta.vehicle_specs, series.kind[series.valid], brake=str(params.get("brake", "max"))
+    )
+    dec = log.decisions.drop_duplicates("step", keep="last").set_index("step")
+    out = np.full(rows.shape[0], np.nan)
+    for i, (row, other) in enumerate(zip(rows, other_ids, strict=True)):
+        states = series.at(int(row))
+        ego_row = states.index_of(int(series.ids[ego_col]))
+        j = states.index_of(int(other))
+        if ego_row < 0 or j < 0:
+            continue
+        react = np.full(states.n, float(params.get("other_reaction_s", config.reaction_s)))
+        react[ego_row] = float(params.get("ego_reaction_s", config.reaction_s))
+        brake = np.array([brake_by[int(k)] for k in states.kind])
+        accel = float(dec.loc[int(series.steps[row]), "accel_mps2"])
+        rho = ego_rho_for_accels(
+            states,
+            lanes,
+            config,
+            ego_row=ego_row,
+            accels_mps2=np.array([accel]),
+            brake_mps2=brake,
+            t0_s=float(series.t_s[row]),
+            reaction_s=react,
+            ego_path=future_lanes(series, ego_col, int(row), config.path_lanes),
+        )
+        out[i] = rho[0, j]
+    return out
