@@ -1,0 +1,162 @@
+"""Batched-over-steps potentials and forces for the offline audit."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from sffaudit.errors import ConfigError
+from sffaudit.log.roadmap import RoadMap
+from sffaudit.log.types import StateSeries
+from sffaudit.sff.claims import check_procedure_inputs, end_time, first_slice, n_slices
+from sffaudit.sff.config import SffConfig
+from sffaudit.sff.constraint import constraint_margin, procedure_control
+from sffaudit.sff.lanes import LaneTable, as_lane_table
+from sffaudit.sff.potential import spacetime_kernel
+from sffaudit.sff.procedure import ProcedureRows, build_rows, poses
+from sffaudit.sff.smooth import smooth_grads
+
+_STEP_CHUNK = 256
+_FORCE_CHUNK = 4096
+
+
+@dataclass(frozen=True)
+class AuditPairs:
+    """Pair-steps with rho > 0 and per-step maxima.
+
+    columns: flat (R,) arrays `step`, `a_id`, `b_id`, `rho` [m^2 s], `grad_a_px`, `grad_a_py`,
+    `grad_a_yaw`, `grad_a_v` (and `grad_b_*`) d rho_eps / d x, `margin_a`, `margin_b` [m^2]
+    (NaN without forces), `dist_m` centre distance; `step_max_rho` (T,) max rho per step of
+    `steps` (T,), `n_candidates` pair-steps that reached the exact clip.
+    """
+
+    columns: dict[str, np.ndarray]
+    steps: np.ndarray
+    step_max_rho: np.ndarray
+    n_candidates: int
+
+
+def _by_kind(table: Mapping[int, float], kind: np.ndarray, name: str) -> np.ndarray:
+    kinds = np.unique(kind)
+    missing = [int(k) for k in kinds if int(k) not in table]
+    if missing:
+        raise ConfigError(f"audit_pairs: {name} has no entry for actor kinds {missing}.")
+    lut = np.zeros(int(kinds.max()) + 1 if kinds.size else 1)
+    for k in kinds:
+        lut[int(k)] = float(table[int(k)])
+    return lut[kind]
+
+
+def audit_pairs(
+    series: StateSeries, road_map: RoadMap | LaneTable | None, config: SffConfig, *,
+    brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
+    steps: slice | None = None, with_force: bool = True,
+) -> AuditPairs:
+    """rho for every pair of valid actors within prune_radius_m at every step (spacetime mode),
+    forces and constraint margins for the pair-steps with rho > 0. Reaction time
+    config.reaction_s for everyone; the log's accel/steer are each actor's control u."""
+    if config.mode != "spacetime":
+        raise ConfigError("audit_pairs supports SffConfig.mode='spacetime' only.")
+    rows_t = np.arange(series.n_steps)[steps if steps is not None else slice(None)]
+    lanes = as_lane_table(road_map, config.lane_step_m, config.path_lanes)
+    valid = series.valid[rows_t]
+    tt, nn = np.nonzero(valid)
+    step_row, col = rows_t[tt], nn
+    kind = series.kind[step_row, col].astype(np.int64)
+    brake = _by_kind(brake_mps2_by_kind, kind, "brake_mps2_by_kind")
+    wheelbase = _by_kind(wheelbase_by_kind, kind, "wheelbase_by_kind")
+    react = np.full(tt.shape[0], config.reaction_s)
+    check_procedure_inputs(config, lanes, brake, react)
+
+    def col_of(name: str) -> np.ndarray:
+        return getattr(series, name)[step_row, col].astype(np.float64)
+
+    rows = build_rows(
+        x=col_of("x"), y=col_of("y"), yaw=col_of("yaw"), v=col_of("speed"), a=col_of("accel"),
+        length_m=col_of("length"), width_m=col_of("width"), lane=series.lane[step_row, col],
+        t0_s=series.t_s[step_row].astype(np.float64), reaction_s=react, brake_mps2=brake,
+        margin_m=config.margin_m, along_lane=config.procedure == "brake-along-lane",
+        lanes=lanes, blend_m=config.blend_m,
+    )
+    grid = np.full(valid.shape, -1, dtype=np.int64)
+    grid[tt, nn] = np.arange(tt.shape[0])
+    ra, rb = _broad_phase(rows, grid, config)
+    rho, _ = _exact(rows, lanes, config, ra, rb)
+    hit = rho > 0
+    ra, rb, rho = ra[hit], rb[hit], rho[hit]
+    ga = np.full((ra.shape[0], 4), np.nan)
+    gb = np.full((ra.shape[0], 4), np.nan)
+    margin_a = np.full(ra.shape[0], np.nan)
+    margin_b = np.full(ra.shape[0], np.nan)
+    if with_force and ra.shape[0]:
+        for lo in range(0, ra.shape[0], _FORCE_CHUNK):
+            sl = slice(lo, lo + _FORCE_CHUNK)
+            _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl])
+        control = np.stack([col_of("accel"), col_of("steer")], 1)
+        proc = procedure_control(rows, lanes, wheelbase, config.blend_m)
+        state = np.stack([rows.x, rows.y, rows.yaw, rows.v], 1)
+        wb, tol = wheelbase, config.tol
+        margin_a = constraint_margin(ga, state[ra], control[ra], proc[ra], wb[ra], tol)
+        margin_b = constraint_margin(gb, state[rb], control[rb], proc[rb], wb[rb], tol)
+    step_max = np.zeros(rows_t.shape[0])
+    np.maximum.at(step_max, tt[ra], rho)
+    cols = {
+        "step": series.steps[step_row[ra]].astype(np.int64),
+        "a_id": series.ids[col[ra]].astype(np.int64),
+        "b_id": series.ids[col[rb]].astype(np.int64),
+        "rho": rho,
+    }
+    for side, g in (("a", ga), ("b", gb)):
+        for c, name in enumerate(("px", "py", "yaw", "v")):
+            cols[f"grad_{side}_{name}"] = g[:, c]
+    cols["margin_a"], cols["margin_b"] = margin_a, margin_b
+    cols["dist_m"] = np.hypot(rows.x[ra] - rows.x[rb], rows.y[ra] - rows.y[rb])
+    return AuditPairs(cols, series.steps[rows_t], step_max, int(hit.shape[0]))
+
+
+def _broad_phase(rows: ProcedureRows, grid: np.ndarray, config: SffConfig
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Row pairs (same step, i < j) within the prune radius whose reach discs overlap."""
+    n = grid.shape[1]
+    iu, ju = np.triu_indices(n, 1)
+    out_a, out_b = [], []
+    for lo in range(0, grid.shape[0], _STEP_CHUNK):
+        g = grid[lo : lo + _STEP_CHUNK]
+        a, b = g[:, iu], g[:, ju]
+        ok = (a >= 0) & (b >= 0)
+        a, b = a[ok], b[ok]
+        dx, dy = rows.x[a] - rows.x[b], rows.y[a] - rows.y[b]
+        d2 = dx * dx + dy * dy
+        reach = rows.reach_m[a] + rows.reach_m[b]
+        keep = (d2 < reach * reach) & (d2 <= config.prune_radius_m**2)
+        out_a.append(a[keep])
+        out_b.append(b[keep])
+    if not out_a:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(out_a), np.concatenate(out_b)
+
+
+def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: np.ndarray,
+           rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact spacetime rho of row pairs (possibly at different steps)."""
+    if ra.shape[0] == 0:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    dt = config.dt_claim_s
+    k0 = first_slice(rows.t0_s[ra], dt)
+    end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config)
+    n_common = n_slices(end, k0, dt)
+    uniq, inv = np.unique(np.concatenate([ra, rb]), return_inverse=True)
+    ia, ib = inv[: ra.shape[0]], inv[ra.shape[0] :]
+    k_count = int(max(n_common.max(), 1))
+    need = np.zeros(uniq.shape[0], dtype=np.int64)
+    np.maximum.at(need, ia, n_common)
+    np.maximum.at(need, ib, n_common)
+    t0 = rows.t0_s[uniq]
+    kk = first_slice(t0, dt)[:, None] + np.arange(k_count)[None, :]
+    tau = kk * dt - t0[:, None]
+    cx, cy, cyaw = poses(rows, lanes, config.blend_m, tau, sel=uniq)
+    return spacetime_kernel(
+        cx, cy, cyaw, rows.half_len[uniq], rows.half_wid[uniq], ia, ib, n_common, dt
+    )

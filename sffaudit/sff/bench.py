@@ -1,0 +1,117 @@
+"""Benchmark helpers: a synthetic grid town with lane-following traffic, and timers for the
+audit path and the policy's fast path. `python -m sffaudit.sff.bench` prints both figures."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sffaudit.log.roadmap import RoadMap
+from sffaudit.log.types import ActorStates, StateSeries
+from sffaudit.sff.audit import audit_pairs
+from sffaudit.sff.config import SffConfig
+from sffaudit.sff.fast import ego_rho_for_accels
+from sffaudit.sff.lanes import build_lane_table
+
+
+def grid_town(n_roads: int = 4, spacing_m: float = 100.0) -> RoadMap:
+    """n_roads east-west and n_roads north-south two-way roads (one lane per direction, 3.5 m),
+    each lane one straight polyline through every crossing, no connectors."""
+    span = spacing_m * (n_roads - 1)
+    lanes = []
+    for i in range(n_roads):
+        c = i * spacing_m
+        lanes.append([[-20.0, c - 1.75], [span + 20.0, c - 1.75]])  # eastbound
+        lanes.append([[span + 20.0, c + 1.75], [-20.0, c + 1.75]])  # westbound
+        lanes.append([[c + 1.75, -20.0], [c + 1.75, span + 20.0]])  # northbound
+        lanes.append([[c - 1.75, span + 20.0], [c - 1.75, -20.0]])  # southbound
+    pts = np.array(lanes, dtype=np.float64).reshape(-1, 2)
+    n = len(lanes)
+    none = np.full(n, -1, np.int32)
+    return RoadMap(
+        points=pts, lane_start=np.arange(0, 2 * n + 1, 2, dtype=np.int64),
+        width_m=np.full(n, 3.5), speed_limit_mps=np.full(n, 13.9), left=none, right=none,
+        succ_start=np.zeros(n + 1, np.int64), succ=np.zeros(0, np.int32), junction=none,
+        turn=np.zeros(n, np.int8), stop_lane=np.zeros(0, np.int32), stop_s=np.zeros(0),
+        stop_signal=np.zeros(0, np.int32), signal_junction=np.zeros(0, np.int32),
+        junction_center=np.zeros((0, 2)), junction_radius_m=np.zeros(0),
+    )
+
+
+def synthetic_series(
+    road_map: RoadMap, n_steps: int = 5000, n_actors: int = 51, dt_s: float = 0.05, seed: int = 0
+) -> StateSeries:
+    """Actors following lanes at 6-12 m/s with slowly varying acceleration, spread evenly over
+    the lanes (gaps of tens of metres), wrapping at the lane ends. Shapes (T, N)."""
+    rng = np.random.default_rng(seed)
+    length = road_map.lane_length_m
+    lane = np.arange(n_actors) % road_map.n_lanes
+    per_lane = np.bincount(lane, minlength=road_map.n_lanes)
+    rank = np.array([np.sum(lane[:i] == lane[i]) for i in range(n_actors)])
+    s = (rank + rng.uniform(0, 0.3, n_actors)) * length[lane] / per_lane[lane]
+    v = rng.uniform(6.0, 12.0, n_actors)
+    xs, ys, yaws, vs, accs = (np.zeros((n_steps, n_actors)) for _ in range(5))
+    for k in range(n_steps):  # synthetic data generation, not a hot path
+        acc = 0.8 * np.sin(0.05 * k + np.arange(n_actors))
+        x, y, h = road_map.pose_at(lane, s % length[lane])
+        xs[k], ys[k], yaws[k], vs[k], accs[k] = x, y, h, v, acc
+        s = s + v * dt_s
+        v = np.clip(v + acc * dt_s, 4.0, 13.0)
+    shape = (n_steps, n_actors)
+    return StateSeries(
+        steps=np.arange(n_steps), t_s=np.arange(n_steps) * dt_s, ids=np.arange(n_actors),
+        valid=np.ones(shape, bool), kind=np.zeros(shape, np.int8), x=xs, y=ys, yaw=yaws,
+        speed=vs, accel=accs, steer=np.zeros(shape), length=np.full(shape, 4.6),
+        width=np.full(shape, 1.9), lane=np.broadcast_to(lane, shape).astype(np.int32),
+        flags=np.zeros(shape, np.uint32),
+    )
+
+
+def bench_audit(
+    n_steps: int = 5000, n_actors: int = 51, seed: int = 0, repeats: int = 1
+) -> dict[str, float]:
+    """Wall time [s] of `audit_pairs` with forces on a synthetic run (median of `repeats`)."""
+    rm = grid_town()
+    series = synthetic_series(rm, n_steps, n_actors, seed=seed)
+    lanes = build_lane_table(rm)
+    cfg = SffConfig()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        res = audit_pairs(
+            series, lanes, cfg, brake_mps2_by_kind={0: 6.0}, wheelbase_by_kind={0: 2.8}
+        )
+        times.append(time.perf_counter() - t)
+    t = time.perf_counter()
+    audit_pairs(series, lanes, cfg, brake_mps2_by_kind={0: 6.0}, wheelbase_by_kind={0: 2.8},
+                with_force=False)
+    exact_only = time.perf_counter() - t
+    return {
+        "seconds_exact_only": exact_only,
+        "seconds": float(np.median(times)),
+        "pair_steps_rho_pos": float(res.columns["rho"].shape[0]),
+        "pair_steps_clipped": float(res.n_candidates),
+    }
+
+
+def bench_policy(n_npcs: int = 50, n_accels: int = 8, repeats: int = 300) -> dict[str, float]:
+    """Median time [ms] of `ego_rho_for_accels` for one ego among n_npcs actors."""
+    rm = grid_town()
+    lanes = build_lane_table(rm)
+    series = synthetic_series(rm, 2, n_npcs + 1, seed=1)
+    st: ActorStates = series.at(0)
+    cfg = SffConfig()
+    acc = np.linspace(-6.0, 2.0, n_accels)
+    brake = np.full(st.n, 6.0)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        ego_rho_for_accels(st, lanes, cfg, ego_row=0, accels_mps2=acc, brake_mps2=brake, t0_s=0.0)
+        times.append(time.perf_counter() - t)
+    return {"ms_per_call": 1e3 * float(np.median(times))}
+
+
+if __name__ == "__main__":
+    print("audit_pairs:", bench_audit())
+    print("ego_rho_for_accels:", bench_policy())

@@ -1,0 +1,221 @@
+"""Safety-procedure geometry: per-actor frames and footprint poses at any times.
+
+`ProcedureRows` holds, for M actor rows (actors, or actor-steps of a log), everything the safety
+procedure needs. `poses` evaluates footprint centres and headings at elapsed times, for numpy
+arrays or (differentiably in x, y, yaw, v) torch tensors.
+
+brake-along-lane: the actor's lane is `lane` (or the projection of its centre if -1); its lane
+coordinates (s0, d0) and heading error e0 = yaw - H(s0) come from the exact inverse of the lane
+frame (`lanes.to_frame`). After travelling sigma(t) along the path the footprint sits at
+P(s0 + sigma, d0 w) with heading H(s0 + sigma) + e0 w, w = exp(-sigma / blend_m). The
+exponential is chosen for its semigroup property w(a + b) = w(a) w(b): re-projecting an actor
+that executed its procedure gives exactly the continuation of the old claim (the SFF theorem).
+The path is the actor's lane, then `paths[i]` if given (e.g. the ego's route), otherwise at each
+lane end the successor with the smallest heading change (`LaneTable.next_lane`); past the last
+known lane the frame runs straight on.
+brake-straight: the footprint moves along the current heading, yaw held.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sffaudit.sff import profile
+from sffaudit.sff._xp import ns, take_along, wrap_angle
+from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
+
+
+@dataclass(frozen=True, eq=False)
+class ProcedureRows:
+    """Safety-procedure inputs for M rows, all (M,) unless noted (numpy).
+
+    x, y [m], yaw [rad], v [m/s], a [m/s^2] (held during the reaction), reaction_s [s],
+    brake_mps2 [m/s^2, > 0], half_len / half_wid [m] (box + margin), t0_s [s] "now",
+    along (bool: brake-along-lane), lane (int, frame lane; 0 when not along), path_lanes (M, P)
+    int (-1 padded), path_off (M, P + 1) arc length [m] where each path lane starts (inf
+    padded), s0, d0 [m], e0 [rad], stop_t_s [s] absolute standstill time, reach_m [m] radius
+    around (x, y) that holds every footprint of the claim.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    reaction_s: np.ndarray
+    brake_mps2: np.ndarray
+    half_len: np.ndarray
+    half_wid: np.ndarray
+    t0_s: np.ndarray
+    along: np.ndarray
+    lane: np.ndarray
+    path_lanes: np.ndarray
+    path_off: np.ndarray
+    s0: np.ndarray
+    d0: np.ndarray
+    e0: np.ndarray
+    stop_t_s: np.ndarray
+    reach_m: np.ndarray
+
+    @property
+    def m(self) -> int:
+        return int(self.x.shape[0])
+
+    @property
+    def half_diag_m(self) -> np.ndarray:
+        return np.hypot(self.half_len, self.half_wid)
+
+
+def build_rows(
+    *, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: np.ndarray,
+    length_m: np.ndarray, width_m: np.ndarray, lane: np.ndarray, t0_s: np.ndarray,
+    reaction_s: np.ndarray, brake_mps2: np.ndarray, margin_m: float, along_lane: bool,
+    lanes: LaneTable | None, blend_m: float, paths: Mapping[int, np.ndarray] | None = None,
+) -> ProcedureRows:
+    """Frames and profiles for M rows; `paths` maps a row index to a lane sequence."""
+    m = x.shape[0]
+    v = np.maximum(v, 0.0)
+    lane = np.asarray(lane, dtype=np.int64).copy()
+    along = np.zeros(m, dtype=bool)
+    n_path = 1 if lanes is None else lanes.chain.shape[1]
+    path_lanes = np.full((m, n_path), -1, dtype=np.int64)
+    s0 = np.zeros(m)
+    d0 = np.zeros(m)
+    e0 = np.zeros(m)
+    if along_lane and lanes is not None and m:
+        bad = (lane < 0) | (lane >= lanes.n_lanes)
+        if np.any(bad):
+            proj, _, _, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
+            lane[bad] = proj
+        along = lane >= 0
+        lane = np.where(along, lane, 0)
+        path_lanes = np.where(along[:, None], lanes.chain[lane], -1)
+        for row, seq in (paths or {}).items():
+            if along[row]:
+                path_lanes[row] = _route_path(lanes, int(lane[row]), np.asarray(seq), n_path)
+        s0, d0, h0 = to_frame(lanes, None, lane, x, y)
+        e0 = wrap_angle(np, yaw - h0)
+        s0, d0, e0 = (np.where(along, q, 0.0) for q in (s0, d0, e0))
+    else:
+        lane = np.zeros(m, dtype=np.int64)
+    if lanes is not None:
+        lens = np.where(path_lanes >= 0, lanes.length_m[np.maximum(path_lanes, 0)], np.inf)
+    else:
+        lens = np.full(path_lanes.shape, np.inf)
+    path_off = np.concatenate([np.zeros((m, 1)), np.cumsum(lens, axis=1)], axis=1)
+    stop_elapsed = profile.stop_time(v, a, reaction_s, brake_mps2)
+    sigma_stop = profile.distance(v, a, reaction_s, brake_mps2, stop_elapsed)
+    half_len = 0.5 * length_m + margin_m
+    half_wid = 0.5 * width_m + margin_m
+    reach = sigma_stop + 2.0 * np.abs(d0) + np.hypot(half_len, half_wid)
+    return ProcedureRows(
+        x=x, y=y, yaw=yaw, v=v, a=a, reaction_s=reaction_s, brake_mps2=brake_mps2,
+        half_len=half_len, half_wid=half_wid, t0_s=t0_s, along=along, lane=lane,
+        path_lanes=path_lanes, path_off=path_off, s0=s0, d0=d0, e0=e0,
+        stop_t_s=t0_s + stop_elapsed, reach_m=reach,
+    )
+
+
+def _route_path(lanes: LaneTable, lane: int, seq: np.ndarray, n_path: int) -> np.ndarray:
+    """Path lanes for a route: from `lane`'s position in `seq` on (or `lane` then `seq` if the
+    route does not contain it), continued by the default chain, cut to n_path lanes."""
+    hits = np.flatnonzero(seq == lane)
+    route = seq[hits[0]:] if hits.size else np.concatenate([[lane], seq])
+    route = route[:n_path].astype(np.int64)
+    out = np.full(n_path, -1, dtype=np.int64)
+    out[: route.size] = route
+    if route.size < n_path:
+        tail = lanes.chain[int(route[-1])][1 : n_path - route.size + 1]
+        out[route.size : route.size + tail.size] = tail
+    return out
+
+
+def poses(
+    rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, tau_s: Any,
+    sel: np.ndarray | None = None, x: Any = None, tabs: Mapping[str, Any] | None = None,
+    frame: tuple[Any, Any, Any] | None = None,
+) -> tuple[Any, Any, Any]:
+    """Footprint centres and headings at elapsed times.
+
+    tau_s: (R, K) elapsed time [s] since each row's t0; sel: (R,) row indices into `rows`
+    (default all). x: optional (R, 4) state (px, py, yaw, v) overriding the stored one; pass a
+    torch tensor (with `tabs = lanes.torch_tables()`) to differentiate; frame: (s0, d0, e0) of
+    those rows if already known (`lane_frame`), else computed from x. Returns cx, cy, yaw,
+    each (R, K).
+    """
+    sel = np.arange(rows.m) if sel is None else sel
+    if x is None:
+        px, py, yaw, v = rows.x[sel], rows.y[sel], rows.yaw[sel], rows.v[sel]
+    else:
+        px, py, yaw, v = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+    xp = ns(px, tau_s)
+    conv = (lambda q: xp.as_tensor(q)) if xp is not np else (lambda q: q)
+    a, r, b = conv(rows.a[sel]), conv(rows.reaction_s[sel]), conv(rows.brake_mps2[sel])
+    if xp is not np:
+        v = xp.clip(v, 0.0, None)
+    sigma = profile.distance(v[:, None], a[:, None], r[:, None], b[:, None], tau_s)
+    cos_h, sin_h = xp.cos(yaw), xp.sin(yaw)
+    sx = px[:, None] + sigma * cos_h[:, None]
+    sy = py[:, None] + sigma * sin_h[:, None]
+    syaw = yaw[:, None] + 0.0 * sigma
+    along = rows.along[sel]
+    if lanes is None or not np.any(along):
+        return sx, sy, syaw
+    if x is None:
+        s0, d0, e0 = rows.s0[sel], rows.d0[sel], rows.e0[sel]
+    elif frame is not None:
+        s0, d0, e0 = frame
+    else:
+        s0, d0, e0 = lane_frame(rows, lanes, tabs, sel, x)
+    s_tot = s0[:, None] + sigma
+    off = conv(rows.path_off[sel])
+    plane = conv(rows.path_lanes[sel])
+    n_valid = (plane >= 0).sum(1)
+    s_det = s_tot.detach() if xp is not np else s_tot
+    j = (off[:, None, 1:-1] <= s_det[..., None]).sum(-1)
+    j = xp.clip(xp.minimum(j, (n_valid - 1)[:, None]), 0, None)
+    lane_k = xp.clip(take_along(xp, plane, j), 0, None)
+    start_k = take_along(xp, off, j)
+    w = xp.exp(-sigma / blend_m)
+    lx, ly, lh = frame_pose(lanes, tabs, lane_k, s_tot - start_k, d0[:, None] * w)
+    lyaw = lh + e0[:, None] * w
+    m = conv(along)[:, None]
+    return xp.where(m, lx, sx), xp.where(m, ly, sy), xp.where(m, lyaw, syaw)
+
+
+def lane_frame(rows: ProcedureRows, lanes: LaneTable, tabs: Mapping[str, Any] | None,
+               sel: np.ndarray, x: Any) -> tuple[Any, Any, Any]:
+    """(s0, d0, e0) of rows `sel` at states x (R, 4) in their frame lanes (numpy or torch)."""
+    xp = ns(x)
+    lane0 = xp.as_tensor(rows.lane[sel]) if xp is not np else rows.lane[sel]
+    s0, d0, h0 = to_frame(lanes, tabs, lane0, x[:, 0], x[:, 1])
+    return s0, d0, wrap_angle(xp, x[:, 2] - h0)
+
+
+def execute(rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, dt_s: float
+            ) -> dict[str, np.ndarray]:
+    """Exact execution of every row's safety procedure for dt_s [s] (for tests and replays).
+
+    Returns the new x, y, yaw, speed, accel (a0 while the reaction lasts, then -brake), lane
+    (the path lane reached; the old lane for brake-straight) and reaction_s (remaining), (M,).
+    """
+    tau = np.full((rows.m, 1), float(dt_s))
+    cx, cy, cyaw = poses(rows, lanes, blend_m, tau)
+    v = profile.speed(rows.v, rows.a, rows.reaction_s, rows.brake_mps2, tau[:, 0])
+    accel = np.where(dt_s < rows.reaction_s, rows.a, -rows.brake_mps2)
+    lane = rows.lane.copy()
+    if lanes is not None and np.any(rows.along):
+        sigma = profile.distance(rows.v, rows.a, rows.reaction_s, rows.brake_mps2, tau[:, 0])
+        s_tot = rows.s0 + sigma
+        n_valid = (rows.path_lanes >= 0).sum(1)
+        j = np.minimum((rows.path_off[:, 1:-1] <= s_tot[:, None]).sum(1), n_valid - 1)
+        j = np.maximum(j, 0)
+        lane = np.where(rows.along, rows.path_lanes[np.arange(rows.m), j], rows.lane)
+    return {
+        "x": cx[:, 0], "y": cy[:, 0], "yaw": cyaw[:, 0], "speed": v, "accel": accel,
+        "lane": lane, "reaction_s": np.maximum(rows.reaction_s - dt_s, 0.0),
+    }
