@@ -1,0 +1,1 @@
+"""The bundled kinematic town simulator: town, lights, bicycle dynamics, NPC drivers, World."""
