@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sffaudit.log import ActorFlag, ActorStates, Event, EventKind, TrafficLights
-from sffaudit.policies.base import Observation
+from sffaudit.log.observation import Observation
 from simulator.collision import new_contacts
 from simulator.config import ScenarioConfig
 from simulator.drivers import drive, param_vector

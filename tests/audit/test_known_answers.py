@@ -17,8 +17,11 @@ CONFIG = AuditConfig(rss=False)
 def test_npc_rear_ends_waiting_ego_is_at_fault(tmp_path: Path) -> None:
     # Ego stands at x = 0; the NPC comes from 60 m behind at 10 m/s and never brakes.
     log = write_scene(
-        tmp_path / "rear.mcap", straight_road(),
-        [constant(0.0, 0.0, 0.0, 0.0), constant(-60.0, 0.0, 0.0, 10.0)], [0, 0], 160,
+        tmp_path / "rear.mcap",
+        straight_road(),
+        [constant(0.0, 0.0, 0.0, 0.0), constant(-60.0, 0.0, 0.0, 10.0)],
+        [0, 0],
+        160,
     )
     result = audit_file(log, CONFIG)
     assert len(result.collisions) == 1
@@ -40,15 +43,21 @@ def test_ego_running_red_light_into_crossing_traffic_is_at_fault(tmp_path: Path)
     def events(k: int, st) -> list[Event]:
         out = []
         if k == int(round(3.0 / DT_S)):
-            out.append(Event(k, k * DT_S, EventKind.RED_LIGHT, 0, x=-10.0, y=0.0, detail="<lane 0>"))
+            out.append(
+                Event(k, k * DT_S, EventKind.RED_LIGHT, 0, x=-10.0, y=0.0, detail="<lane 0>")
+            )
         if st.x[0] + 2.35 > -0.925 and st.y[1] + 2.35 > -0.925 and st.x[0] - 2.35 < 0.925:
             out.append(Event(k, k * DT_S, EventKind.COLLISION, 0, other=1))
         return out
 
     log = write_scene(
-        tmp_path / "red.mcap", crossroad(),
-        [constant(-40.0, 0.0, 0.0, 10.0), constant(0.0, -40.0, np.pi / 2, 10.0)], [0, 1], 200,
-        lights=red_light, events=events,
+        tmp_path / "red.mcap",
+        crossroad(),
+        [constant(-40.0, 0.0, 0.0, 10.0), constant(0.0, -40.0, np.pi / 2, 10.0)],
+        [0, 1],
+        200,
+        lights=red_light,
+        events=events,
     )
     result = audit_file(log, CONFIG)
     assert len(result.collisions) == 1
@@ -62,8 +71,11 @@ def test_ego_running_red_light_into_crossing_traffic_is_at_fault(tmp_path: Path)
 def test_steady_following_at_safe_gap_has_zero_potential(tmp_path: Path) -> None:
     # Both at 10 m/s, 40 m apart (bumper gap 35.3 m > the braking claims with reaction time).
     log = write_scene(
-        tmp_path / "follow.mcap", straight_road(),
-        [constant(0.0, 0.0, 0.0, 10.0), constant(40.0, 0.0, 0.0, 10.0)], [0, 0], 200,
+        tmp_path / "follow.mcap",
+        straight_road(),
+        [constant(0.0, 0.0, 0.0, 10.0), constant(40.0, 0.0, 0.0, 10.0)],
+        [0, 0],
+        200,
     )
     result = audit_file(log, CONFIG)
     assert result.collisions == []
@@ -76,8 +88,11 @@ def test_steady_following_at_safe_gap_has_zero_potential(tmp_path: Path) -> None
 def test_closing_in_without_braking_raises_potential_and_violation(tmp_path: Path) -> None:
     # Ego at 15 m/s closes on a leader at 5 m/s without braking: rho > 0 and the ego violates.
     log = write_scene(
-        tmp_path / "close.mcap", straight_road(),
-        [constant(0.0, 0.0, 0.0, 15.0), constant(60.0, 0.0, 0.0, 5.0)], [0, 0], 100,
+        tmp_path / "close.mcap",
+        straight_road(),
+        [constant(0.0, 0.0, 0.0, 15.0), constant(60.0, 0.0, 0.0, 5.0)],
+        [0, 0],
+        100,
     )
     result = audit_file(log, CONFIG)
     assert result.steps["ego_max_rho"].max() > 0
@@ -88,8 +103,11 @@ def test_closing_in_without_braking_raises_potential_and_violation(tmp_path: Pat
 
 def test_truncated_log_is_audited_up_to_the_recovered_step(tmp_path: Path) -> None:
     log = write_scene(
-        tmp_path / "full.mcap", straight_road(),
-        [constant(0.0, 0.0, 0.0, 10.0), constant(40.0, 0.0, 0.0, 10.0)], [0, 0], 3000,
+        tmp_path / "full.mcap",
+        straight_road(),
+        [constant(0.0, 0.0, 0.0, 10.0), constant(40.0, 0.0, 0.0, 10.0)],
+        [0, 0],
+        3000,
     )
     data = log.read_bytes()
     cut = tmp_path / "cut.mcap"
