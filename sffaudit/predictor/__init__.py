@@ -1,0 +1,38 @@
+"""The learned claimed-set predictor: BEV raster, dataset from logs, torch model, training,
+evaluation, and claimed sets from its predicted modes.
+
+Entry points for the CLI: `train_from_recordings(paths, out_path, *, epochs, seed, max_minutes)`
+and `evaluate_recordings(checkpoint, paths)`. `sffaudit.predictor.claims` (which needs
+`sffaudit.sff`) is imported on its own, not here.
+"""
+
+from sffaudit.predictor.checkpoint import load_checkpoint, save_checkpoint
+from sffaudit.predictor.dataset import DatasetConfig, PredictorDataset, build_dataset
+from sffaudit.predictor.evaluate import (
+    evaluate_dataset,
+    evaluate_recordings,
+    format_table,
+    print_table,
+)
+from sffaudit.predictor.model import ClaimPredictor, ModelConfig
+from sffaudit.predictor.raster import RasterConfig, build_static_layers
+from sffaudit.predictor.train import TrainConfig, train, train_from_recordings
+
+__all__ = [
+    "ClaimPredictor",
+    "DatasetConfig",
+    "ModelConfig",
+    "PredictorDataset",
+    "RasterConfig",
+    "TrainConfig",
+    "build_dataset",
+    "build_static_layers",
+    "evaluate_dataset",
+    "evaluate_recordings",
+    "format_table",
+    "load_checkpoint",
+    "print_table",
+    "save_checkpoint",
+    "train",
+    "train_from_recordings",
+]

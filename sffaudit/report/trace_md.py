@@ -1,0 +1,149 @@
+"""`trace.md`: the explainable decision trace — the moments that matter and the blame verdicts.
+
+Every string that comes from a log (rationale, detail, verdict, parameters) goes through
+`md_escape`, so a log cannot inject Markdown structure or raw HTML into the trace.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
+
+from sffaudit.report.fmt import (
+    decision_rows,
+    fault_text,
+    first_violator,
+    fmt_num,
+    margin_text,
+    moment_time_s,
+    number_rows,
+    why_text,
+)
+
+if TYPE_CHECKING:
+    from sffaudit.audit.result import AuditResult
+
+# CommonMark lets any ASCII punctuation be backslash-escaped; these are the ones that can start
+# structure (emphasis, links, code, tables, HTML) anywhere inside a line.
+_MD_SPECIAL = set("\\`*_{}[]()<>#|!~&")
+
+
+def md_escape(text: Any) -> str:
+    """`text` as inert Markdown inline text: specials backslash-escaped, line breaks -> spaces."""
+    s = " ".join(str(text).splitlines())
+    return "".join("\\" + ch if ch in _MD_SPECIAL else ch for ch in s)
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> list[str]:
+    header = list(header)
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out.extend("| " + " | ".join(row) + " |" for row in rows)
+    return out
+
+
+def truncation_note(result: AuditResult) -> str:
+    """One sentence about an incomplete log, or '' when the log is complete."""
+    log = result.log
+    planned = int(getattr(log.meta, "steps_planned", 0) or 0)
+    recovered = int(getattr(log, "recovered_steps", len(result.steps)))
+    if getattr(log, "truncated", False):
+        return (
+            f"TRUNCATED LOG: audited up to the recovered step {recovered} of {planned} planned; "
+            "the file was cut short and later steps are missing."
+        )
+    if getattr(log, "interrupted", False):
+        end = getattr(log, "end", None) or {}
+        reason = end.get("reason", "") if isinstance(end, Mapping) else ""
+        return (
+            f"INTERRUPTED RUN: the recording stopped after {recovered} of {planned} planned steps"
+            + (f" ({reason})." if reason else ".")
+        )
+    return ""
+
+
+def moment_lines(index: int, moment: Mapping[str, Any], dt_s: float) -> list[str]:
+    """Markdown lines of one explained moment."""
+    step = int(moment.get("step", 0))
+    t_s = moment_time_s(moment, dt_s)
+    lines = [f"### {index}. step {step} (t = {t_s:.2f} s): {md_escape(why_text(moment))}", ""]
+    decision = moment.get("decision")
+    drows = decision_rows(decision)
+    if drows:
+        lines.append(
+            "- **decision:** " + "; ".join(f"{md_escape(k)} {md_escape(v)}" for k, v in drows)
+        )
+    rationale = moment.get("rationale")
+    if rationale is None and isinstance(decision, Mapping):
+        rationale = decision.get("rationale")
+    lines.append(f"- **rationale:** {md_escape(rationale) if rationale else 'none recorded'}")
+    if moment.get("detail"):
+        lines.append(f"- **detail:** {md_escape(moment['detail'])}")
+    nrows = number_rows(moment.get("numbers"))
+    if nrows:
+        lines += [
+            "",
+            *_table(("recomputed", "value"), ((md_escape(k), md_escape(v)) for k, v in nrows)),
+        ]
+    lines.append("")
+    return lines
+
+
+def verdict_rows(collisions: Iterable[Mapping[str, Any]], dt_s: float) -> list[list[str]]:
+    """One row per collision verdict: step, t, pair, class, at fault, first violator, margins,
+    verdict text — all escaped."""
+    rows = []
+    for c in collisions:
+        step = int(c.get("step", 0))
+        t_s = c.get("t_s", step * dt_s)
+        rows.append(
+            [
+                str(step),
+                fmt_num(t_s),
+                f"{md_escape(c.get('a_id', '?'))} / {md_escape(c.get('b_id', '?'))}",
+                md_escape(c.get("geometric_class", "n/a")),
+                md_escape(fault_text(c.get("at_fault"))),
+                md_escape(first_violator(c)),
+                md_escape(margin_text(c)),
+                md_escape(c.get("verdict", "")),
+            ]
+        )
+    return rows
+
+
+def render_trace(result: AuditResult) -> str:
+    """The whole `trace.md` text."""
+    log = result.log
+    meta = log.meta
+    dt_s = float(meta.dt_s)
+    lines = [
+        f"# Decision trace: {md_escape(log.path.name)}",
+        "",
+        f"- SHA-256: `{md_escape(log.sha256)}`",
+        f"- policy: {md_escape(meta.policy)}; source: {md_escape(meta.source)}; seed: {meta.seed}",
+        f"- steps audited: {len(result.steps)} of {meta.steps_planned} planned, dt {dt_s:g} s",
+    ]
+    note = truncation_note(result)
+    if note:
+        lines += ["", f"> **{md_escape(note)}**"]
+    lines += ["", f"## Moments that matter ({len(result.moments)})", ""]
+    if not result.moments:
+        lines += ["No collision, constraint violation, hard brake or positive potential.", ""]
+    for i, moment in enumerate(result.moments, start=1):
+        lines += moment_lines(i, moment, dt_s)
+    lines += [f"## Blame verdicts ({len(result.collisions)} collisions)", ""]
+    if result.collisions:
+        header = (
+            "step",
+            "t [s]",
+            "actors",
+            "class",
+            "at fault",
+            "first violator",
+            "margins",
+            "verdict",
+        )
+        lines += _table(header, verdict_rows(result.collisions, dt_s))
+    else:
+        lines.append("No collisions.")
+    lines.append("")
+    return "\n".join(lines)
