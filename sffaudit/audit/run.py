@@ -145,12 +145,20 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         from sffaudit.audit.rss_replay import replay_rss
 
         rss_cols = replay_rss(log, ego_col)
-    if rss_cols is None:
+    if rss_cols is None:  # same schema with or without the replay
         steps["rss_valid"] = False
         steps["rss_dangerous"] = False
         steps["rss_actor"] = -1
-        steps["rss_lon_safe_m"] = np.nan
-        steps["rss_lon_current_m"] = np.nan
+        for name in (
+            "rss_lon_safe_m",
+            "rss_lon_current_m",
+            "rss_lat_safe_m",
+            "rss_lat_current_m",
+            "rss_accel_max_mps2",
+            "rss_accel_min_mps2",
+        ):
+            steps[name] = np.nan
+        steps["rss_rule"] = "not computed"
     else:
         steps = pd.concat([steps, rss_cols], axis=1)
     lap("rss")

@@ -181,7 +181,7 @@ class RoadMap:
         for lane in range(self.n_lanes):
             lanes.append(
                 {
-                    "points": np.round(self.lane_points(lane), 4).tolist(),
+                    "points": self.lane_points(lane).tolist(),
                     "width_m": float(self.width_m[lane]),
                     "speed_limit_mps": float(self.speed_limit_mps[lane]),
                     "left": int(self.left[lane]),

@@ -11,19 +11,21 @@ dangerous) actor and the RSS numbers.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from sffaudit.log import ActorKind, Decision
-from sffaudit.rss.check import RssChecker, RssResult
-from sffaudit.rss.constellation import TYPE_NAMES
-from sffaudit.rss.dynamics import (
-    RssDynamics,
-    ego_vehicle_dynamics,
-    other_vehicle_dynamics,
-    standing_other_dynamics,
+from sffaudit.rss.check import (
+    RssChecker,
+    RssResult,
+    binding_rows,
+    standing_dynamics_matrix,
 )
+from sffaudit.rss.constellation import NOT_RELEVANT, TYPE_NAMES
+from sffaudit.rss.dynamics import RssDynamics, ego_vehicle_dynamics, other_vehicle_dynamics
+from sffaudit.rss.frames import WorldCache
 from sffaudit.rss.world import build_constellations
 
 COUNTERSTEER_RAD_PER_MPS = 0.05  # steer correction per m/s of lateral drift
@@ -50,6 +52,7 @@ class RssPolicy:
         self.dynamics = dynamics or ego_vehicle_dynamics()
         self.other_dynamics = other_dynamics or other_vehicle_dynamics()
         self._checker = RssChecker(self.dynamics, self.other_dynamics)
+        self._cache: WorldCache | None = None
 
     def reset(self, obs: Any) -> None:
         self.autopilot.reset(obs)
@@ -57,34 +60,45 @@ class RssPolicy:
 
     def decide(self, obs: Any) -> Decision:
         nominal = self.autopilot.decide(obs)
-        cons = build_constellations(
-            obs.states, obs.ego_index, obs.road_map, obs.route_lanes, obs.lights
-        )
-        other = standing_other_dynamics(self.other_dynamics, obs.states.speed[cons.object_index])
-        res = self._checker.check(cons, int(obs.step), other)
-        return restrict(nominal, res, obs, self.dynamics)
+        res, dist_m = rss_step(self._checker, self._world_cache(obs), obs)
+        return restrict(nominal, res, obs, dist_m)
+
+    def _world_cache(self, obs: Any) -> WorldCache:
+        if self._cache is None or self._cache.road_map is not obs.road_map:
+            self._cache = WorldCache(obs.road_map)
+        return self._cache
 
 
-def _binding(res: RssResult) -> int:
-    """Row of the most critical dangerous object (smallest lon gap minus safe gap), or -1."""
-    if not res.dangerous.any():
-        return -1
-    margin = np.where(res.dangerous, res.lon_current_m - res.lon_safe_m, np.inf)
-    return int(np.argmin(margin))
+def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResult, np.ndarray]:
+    """World model + check of one observation: the relevant objects' RssResult and their
+    centre distances to the ego [m] (the same construction the audit's replay batches)."""
+    cons = build_constellations(
+        obs.states, obs.ego_index, obs.road_map, obs.route_lanes, obs.lights,
+        cache=cache, only_near=True,
+    )
+    cons = cons.take(cons.type != NOT_RELEVANT)
+    st, e = obs.states, obs.ego_index
+    o = cons.object_index
+    other = standing_dynamics_matrix(checker.other_dyn, st.speed[o])
+    res = checker.check(cons, int(obs.step), other)
+    return res, np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e])
 
 
-def restrict(nominal: Decision, res: RssResult, obs: Any, dyn: RssDynamics) -> Decision:
-    """Apply the RSS proper response to the nominal decision (CARLA RssRestrictor semantics)."""
+def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) -> Decision:
+    """Apply the RSS proper response to the nominal decision (CARLA RssRestrictor semantics).
+
+    The decision's `binding_actor` is the most critical dangerous object, else the closest
+    relevant one (`check.binding_rows`); its RSS numbers go into `terms`."""
     r = res.response
     accel, steer = nominal.accel_mps2, nominal.steer_rad
-    ego = obs.ego_index
     lat_speed_left = 0.0
-    row = _binding(res)
+    row = int(binding_rows(np.zeros(res.n, np.int64), 1, res.dangerous, res.lon_current_m,
+                           res.lon_safe_m, dist_m, res.object_id)[0])
     parts = []
     if r.lon_max_mps2 < 0.0:
         accel = r.lon_min_mps2
         parts.append(f"braking at {accel:.1f} m/s2")
-    if len(obs.lane_offset_m) > ego:  # lateral drift from the lane localisation, if known
+    if len(obs.lane_offset_m) > obs.ego_index:  # lateral drift from the lane localisation, if known
         lat_speed_left = _lateral_drift(obs)
     if r.lat_left_max_mps2 < 0.0 and lat_speed_left > 0.0:
         steer -= min(MAX_COUNTERSTEER_RAD, COUNTERSTEER_RAD_PER_MPS * lat_speed_left)
@@ -100,22 +114,32 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dyn: RssDynamics) -> D
         "n_dangerous": float(len(r.dangerous_ids)),
     }
     binding = -1
+    margin = 0.0
     if row >= 0:
+        margin = res.lon_current_m[row] - res.lon_safe_m[row]
         binding = int(res.object_id[row])
         terms.update(
             lon_safe_m=float(res.lon_safe_m[row]),
             lon_current_m=float(res.lon_current_m[row]),
-            lat_safe_m=float(res.lat_safe_m[row]),
-            lat_current_m=float(res.lat_current_m[row]),
+            lat_safe_m=float(res.lat_safe_m_of(row)),
+            lat_current_m=float(res.lat_current_m_of(row)),
+            binding_dangerous=float(bool(res.dangerous[row])),
         )
         idx = obs.states.index_of(binding)
         kind = ActorKind(int(obs.states.kind[idx])).name.lower().replace("_", " ")
         what = ", ".join(parts) if parts else "no override needed yet"
-        rationale = (
-            f"RSS: {what}, {kind} #{binding} at {res.lon_current_m[row]:.1f} m < safe "
-            f"{res.lon_safe_m[row]:.1f} m ({res.rule(row)}; "
-            f"{TYPE_NAMES[int(res.type[row])]})"
-        )
+        if res.dangerous[row]:
+            rationale = (
+                f"RSS: {what}, {kind} #{binding} at {res.lon_current_m[row]:.1f} m < safe "
+                f"{res.lon_safe_m[row]:.1f} m ({res.rule(row)}; "
+                f"{TYPE_NAMES[int(res.type[row])]})"
+            )
+        else:
+            rationale = (
+                f"RSS: safe, autopilot control passed through; closest {kind} #{binding} at "
+                f"{res.lon_current_m[row]:.1f} m, safe {res.lon_safe_m[row]:.1f} m "
+                f"({res.rule(row)})"
+            )
     else:
         rationale = "RSS: safe, autopilot control passed through"
     return Decision(
@@ -126,7 +150,7 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dyn: RssDynamics) -> D
         accel_mps2=float(accel),
         steer_rad=float(steer),
         binding_actor=binding,
-        margin=float(terms.get("lon_current_m", 0.0) - terms.get("lon_safe_m", 0.0)),
+        margin=float(margin),
         rationale=rationale,
         terms=terms,
     )
@@ -134,11 +158,15 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dyn: RssDynamics) -> D
 
 def _lateral_drift(obs: Any) -> float:
     """The ego's lateral speed towards the left of its lane [m/s], from its yaw relative to the
-    lane heading at its localisation."""
+    lane heading at its localisation (the heading of the lane segment holding lane_s_m)."""
     ego = obs.ego_index
     lane = int(obs.states.lane[ego])
     if lane < 0:
         return 0.0
-    _, _, heading = obs.road_map.pose_at(np.array([lane]), np.array([obs.lane_s_m[ego]]))
-    rel = float(obs.states.yaw[ego] - heading[0])
-    return float(obs.states.speed[ego]) * float(np.sin((rel + np.pi) % (2 * np.pi) - np.pi))
+    rm = obs.road_map
+    lo, hi = int(rm.lane_start[lane]), int(rm.lane_start[lane + 1])
+    i = lo + int(np.searchsorted(rm.s[lo:hi], obs.lane_s_m[ego], side="right")) - 1
+    i = min(max(i, lo), hi - 2)
+    seg = rm.points[i + 1] - rm.points[i]
+    rel = float(obs.states.yaw[ego]) - math.atan2(seg[1], seg[0])
+    return float(obs.states.speed[ego]) * math.sin((rel + math.pi) % (2 * math.pi) - math.pi)

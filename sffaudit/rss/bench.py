@@ -1,4 +1,5 @@
-"""Cost of one RSS check (constellations given), for the benchmark tables."""
+"""RSS costs for the benchmark tables: one check (constellations given), one `rss` policy step
+in the town, one batched replay of a log."""
 
 from __future__ import annotations
 
@@ -48,3 +49,50 @@ def check_cost_us(n_objects: int = 50, repeats: int = 200, seed: int = 0) -> flo
         check(cons, ego, other, hist)
         times.append(time.perf_counter() - t0)
     return float(np.median(times) * 1e6)
+
+
+def policy_step_cost_us(n_npcs: int = 50, steps: int = 400, seed: int = 1) -> dict[str, float]:
+    """Median wall time [us] per step of the `rss` policy in the town (autopilot nominal, and
+    RSS world model + check + restrict) over `steps` steps, the ego driven by the policy."""
+    from sffaudit.policies.rss import RssPolicy, restrict, rss_step
+    from simulator.config import ScenarioConfig
+    from simulator.world import World
+
+    world = World(ScenarioConfig(n_npcs=n_npcs))
+    obs = world.reset(seed)
+    policy = RssPolicy()
+    policy.reset(obs)
+    nominal_s, rss_s = [], []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        nominal = policy.autopilot.decide(obs)
+        t1 = time.perf_counter()
+        res, dist_m = rss_step(policy._checker, policy._world_cache(obs), obs)
+        decision = restrict(nominal, res, obs, dist_m)
+        t2 = time.perf_counter()
+        nominal_s.append(t1 - t0)
+        rss_s.append(t2 - t1)
+        out = world.step(decision.accel_mps2, decision.steer_rad)
+        obs = out.observation
+        if out.done:
+            break
+    skip = min(20, len(rss_s) - 1)  # first steps compile / load the numba kernels
+    return {
+        "autopilot_us": float(np.median(nominal_s[skip:]) * 1e6),
+        "rss_us": float(np.median(rss_s[skip:]) * 1e6),
+    }
+
+
+def replay_cost_s(path: str, repeats: int = 3) -> float:
+    """Best wall time [s] of `audit.rss_replay.replay_rss` over the log at `path`."""
+    from sffaudit.audit.rss_replay import replay_rss
+    from sffaudit.log import read
+
+    log = read(path)
+    col = log.states.column(log.ego_id)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        replay_rss(log, col)
+        best = min(best, time.perf_counter() - t0)
+    return float(best)

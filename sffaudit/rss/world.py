@@ -1,163 +1,339 @@
 """Lane-based RSS world model from our data contract: ActorStates + RoadMap -> Constellations.
 
-The frame is the ego's lane followed by its route (successor lanes; the first lane change ends
-it) as one centre-line polyline, extended straight before its start and after its end. Every
-other actor is projected onto it (vectorised over actors x segments):
+The frame is the ego's lane followed by its route (see `frames.lane_chain`) as one centre-line
+polyline, extended straight before its start and after its end. Every other actor within
+`range_m` is projected onto it:
 - heading within 45 deg of the frame and within `corridor_m` laterally: same direction;
 - heading beyond 135 deg and within the corridor: opposite direction (the other is in its
   correct lane when it is left of the ego's same-direction lanes, the ego when it is not);
-- otherwise, when the actor's own lane path (its lane and first successors) crosses the ego's
-  route ahead of both: an intersection constellation with the conflict area as wide as the other
-  lane; priority: a vehicle already on a junction connector has it over one that is not, else
-  the one whose approach stop line shows green (when `lights` are given), else same priority;
-- everything else: not relevant.
+- otherwise, when the actor's own lane path (its lane and straightest successors) crosses the
+  ego's route ahead of both: an intersection constellation with the conflict area as wide as the
+  other lane; priority: a vehicle already on a junction connector has it over one that is not,
+  else the one whose approach stop line shows green (when lights are given), else same priority;
+- everything else (and everything beyond `range_m`): not relevant.
 Lateral coordinates are the ego frame's, growing to the right (ad-rss); a box's extent along
 and across the frame is |L/2 cos| + |W/2 sin| and |L/2 sin| + |W/2 cos| of its relative yaw.
+
+One batched construction serves both a single step (`build_constellations`, the RSS policy)
+and all steps of a log at once (`constellation_batch`, the audit's replay): rows are
+(step, object) pairs, each step has its frame; the numba kernels do the per-row geometry.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+from numba import njit
 
 from sffaudit.errors import InvalidStateError
 from sffaudit.log import ActorStates, LightState, RoadMap, TrafficLights
 from sffaudit.rss import constellation as cs
+from sffaudit.rss.frames import Polyline, WorldCache
+from sffaudit.rss.kernels import EPS_M, gt
 
 SAME_MAX_RAD = np.pi / 4
 OPPOSITE_MIN_RAD = 3 * np.pi / 4
+BEHIND_PATH_START_M = 10.0  # a crossing this far behind an object on its own path is ignored
+_GREEN = int(LightState.GREEN)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+@dataclass(frozen=True, eq=False)
+class EgoSteps:
+    """The ego at T steps, every array (T,): pose [m, rad], speed [m/s], box [m], lane (>= 0,
+    resolved), frame id in the `WorldCache`."""
+
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    lane: np.ndarray
+    frame: np.ndarray
 
 
-def route_polyline(
-    road_map: RoadMap, ego_lane: int, route_lanes: np.ndarray | None, horizon_m: float = 200.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """(K, 2) centre-line points of the ego's lane and route successors, and (K-1,) bool
-    'segment lies on a junction connector'."""
-    lanes = [int(ego_lane)]
-    rest = [] if route_lanes is None else [int(x) for x in np.asarray(route_lanes)]
-    if lanes[0] in rest:
-        rest = rest[rest.index(lanes[0]) + 1 :]
-    length = float(road_map.lane_length_m[lanes[0]])
-    while length < horizon_m and len(lanes) < 12:
-        succ = road_map.successors(lanes[-1])
-        if succ.size == 0:
-            break
-        nxt = rest.pop(0) if rest and rest[0] in succ.tolist() else None
-        if nxt is None:
-            rest = []
-            nxt = int(succ[0])
-        lanes.append(nxt)
-        length += float(road_map.lane_length_m[nxt])
-    pts, junc = [], []
-    for k, lane in enumerate(lanes):
-        p = road_map.lane_points(lane)
-        if k:
-            p = p[1:] if np.allclose(p[0], pts[-1][-1]) else p
-        pts.append(p)
-        junc.append(np.full(p.shape[0], road_map.junction[lane] >= 0))
-    points = np.concatenate(pts)
-    on_junction = np.concatenate(junc)[1:]
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
-    return points[keep], on_junction[keep[1:]]
+@dataclass(frozen=True, eq=False)
+class ObjectRows:
+    """R (step, object) rows: `step` (R,) row into EgoSteps, id / index (the object's row in
+    ActorStates or column in a StateSeries), pose, speed, box, lane (-1 unknown)."""
+
+    step: np.ndarray
+    id: np.ndarray
+    index: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    lane: np.ndarray
+
+    def take(self, idx: np.ndarray) -> ObjectRows:
+        return ObjectRows(**{k: getattr(self, k)[idx] for k in self.__dataclass_fields__})
 
 
-def project_on_polyline(
-    points: np.ndarray, xy: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Arc length s [m], left-positive offset d [m] and heading [rad] of each xy (M, 2) on the
-    polyline (K, 2), the first and last segments extended as straight lines."""
-    a = points[:-1]
-    seg = points[1:] - a
-    seg_len = np.linalg.norm(seg, axis=1)
-    s0 = np.concatenate([[0.0], np.cumsum(seg_len)])[:-1]
-    rel = xy[:, None, :] - a[None]
-    f = np.einsum("msk,sk->ms", rel, seg) / (seg_len**2)[None]
-    lo = np.zeros(seg.shape[0])
-    hi = np.ones(seg.shape[0])
-    lo[0], hi[-1] = -np.inf, np.inf
-    f = np.clip(f, lo[None], hi[None])
-    foot = a[None] + f[..., None] * seg[None]
-    j = np.argmin(np.sum((xy[:, None, :] - foot) ** 2, axis=-1), axis=1)
-    rows = np.arange(xy.shape[0])
-    fj = f[rows, j]
-    s = s0[j] + fj * seg_len[j]
-    cross = seg[j, 0] * rel[rows, j, 1] - seg[j, 1] * rel[rows, j, 0]
-    return s, cross / seg_len[j], np.arctan2(seg[j, 1], seg[j, 0])
+# ------------------------------------------------------------------ kernels
+@njit(cache=True)
+def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, x, y):
+    """Arc length s, left-positive offset d [m] and heading [rad] of each point on a polyline
+    whose first and last segments extend as straight lines."""
+    n, m = x.shape[0], pl_ax.shape[0]
+    s, d, h = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        best, bj, bf = np.inf, 0, 0.0
+        for j in range(m):
+            rx, ry = x[i] - pl_ax[j], y[i] - pl_ay[j]
+            f = (rx * pl_dx[j] + ry * pl_dy[j]) / (pl_len[j] * pl_len[j])
+            if f < 0.0 and j > 0:
+                f = 0.0
+            if f > 1.0 and j < m - 1:
+                f = 1.0
+            ex, ey = rx - f * pl_dx[j], ry - f * pl_dy[j]
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, bj, bf = d2, j, f
+        rx, ry = x[i] - pl_ax[bj], y[i] - pl_ay[bj]
+        s[i] = pl_s0[bj] + bf * pl_len[bj]
+        d[i] = (pl_dx[bj] * ry - pl_dy[bj] * rx) / pl_len[bj]
+        h[i] = pl_h[bj]
+    return s, d, h
 
 
-def _left_extent_m(road_map: RoadMap, lane: int) -> float:
-    """Distance from the lane centre to the left edge of its same-direction lanes [m]."""
-    ext = 0.5 * float(road_map.width_m[lane])
-    cur, hops = lane, 0
-    while road_map.left[cur] >= 0 and hops < 8:
-        cur = int(road_map.left[cur])
-        ext += float(road_map.width_m[cur])
-        hops += 1
-    return ext
+def project(line: Polyline, x: np.ndarray, y: np.ndarray):
+    """(s, d, heading) of points (M,) on `line` (see `_project`)."""
+    return _project(line.ax, line.ay, line.dx, line.dy, line.length, line.s0, line.heading,
+                    np.ascontiguousarray(x, dtype=np.float64),
+                    np.ascontiguousarray(y, dtype=np.float64))
 
 
-def _has_green(road_map: RoadMap, lanes: np.ndarray, lights: TrafficLights | None) -> np.ndarray:
-    """(M,) bool: a stop line on the lane shows green."""
-    if lights is None or road_map.stop_lane.size == 0:
-        return np.zeros(lanes.shape[0], dtype=bool)
-    state = np.full(road_map.signal_junction.shape[0], LightState.OFF, dtype=np.int64)
-    state[np.asarray(lights.ids, dtype=np.int64)] = np.asarray(lights.state)
-    sig = road_map.stop_signal
-    green_stop = (sig >= 0) & (state[np.maximum(sig, 0)] == LightState.GREEN)
-    return np.isin(lanes, road_map.stop_lane[green_stop])
+@njit(cache=True)
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _crossings(
-    road_map: RoadMap, route: np.ndarray, states: ActorStates, cand: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """First crossing of each candidate's lane path with the ego route: hit (M,), s along the
-    ego route [m], s along the candidate's path [m] and the candidate's position on it [m]."""
-    m = cand.shape[0]
-    hit = np.zeros(m, dtype=bool)
-    s_ego = np.zeros(m)
-    s_obj = np.zeros(m)
-    s_self = np.zeros(m)
-    if m == 0:
-        return hit, s_ego, s_obj, s_self
-    paths = [route_polyline(road_map, int(states.lane[i]), None, 80.0)[0] for i in cand]
-    owner = np.concatenate([np.full(p.shape[0] - 1, k) for k, p in enumerate(paths)])
-    pa = np.concatenate([p[:-1] for p in paths])
-    pd = np.concatenate([np.diff(p, axis=0) for p in paths])
-    plen = np.linalg.norm(pd, axis=1)
-    ps0 = np.concatenate(
-        [
-            np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])[:-1]
-            for p in paths
-        ]
+@njit(cache=True)
+def _relative(a_min, a_max, b_min, b_max):
+    """ad-rss relative position of range a to range b along an axis: 0 a beyond b, 1 a before
+    b, 2 overlapping beyond, 3 overlapping before, 4 overlapping; and the gap [m]."""
+    if gt(a_min, b_max, EPS_M):
+        return 0, a_min - b_max
+    if gt(b_min, a_max, EPS_M):
+        return 1, b_min - a_max
+    if gt(a_min, b_min, EPS_M) and gt(a_max, b_max, EPS_M):
+        return 2, 0.0
+    if gt(b_min, a_min, EPS_M) and gt(b_max, a_max, EPS_M):
+        return 3, 0.0
+    return 4, 0.0
+
+
+_LON_CODE = np.array([cs.LON_IN_FRONT, cs.LON_AT_BACK, cs.LON_OVERLAP_FRONT, cs.LON_OVERLAP_BACK,
+                      cs.LON_OVERLAP], dtype=np.int8)
+_LAT_CODE = np.array([cs.LAT_AT_RIGHT, cs.LAT_AT_LEFT, cs.LAT_OVERLAP_RIGHT, cs.LAT_OVERLAP_LEFT,
+                      cs.LAT_OVERLAP], dtype=np.int8)
+
+
+@njit(cache=True)
+def _classify(step, s, d, h, x, y, yaw, v, length, width, lane, e_s, e_d, e_h, e_x, e_y, e_yaw,
+              e_v, e_len, e_wid, left_ext, corridor_m, range_m, lon_code, lat_code):
+    """Same/opposite/candidate classification and lane-frame relations of every row."""
+    n = s.shape[0]
+    typ = np.zeros(n, np.int8)
+    lon_pos, lat_pos = np.empty(n, np.int8), np.empty(n, np.int8)
+    lon_gap, lat_gap = np.empty(n), np.empty(n)
+    ego_lon, ego_lat, o_lon, o_lat = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    ego_ok, o_ok, cand = np.empty(n, np.bool_), np.empty(n, np.bool_), np.zeros(n, np.bool_)
+    for i in range(n):
+        k = step[i]
+        dpe = _wrap(e_yaw[k] - e_h[k])
+        dpo = _wrap(yaw[i] - h[i])
+        ce, se, co, so = abs(np.cos(dpe)), abs(np.sin(dpe)), abs(np.cos(dpo)), abs(np.sin(dpo))
+        e_lon_ext = 0.5 * e_len[k] * ce + 0.5 * e_wid[k] * se
+        e_lat_ext = 0.5 * e_len[k] * se + 0.5 * e_wid[k] * ce
+        o_lon_ext = 0.5 * length[i] * co + 0.5 * width[i] * so
+        o_lat_ext = 0.5 * length[i] * so + 0.5 * width[i] * co
+        near = np.hypot(x[i] - e_x[k], y[i] - e_y[k]) <= range_m
+        in_corr = near and abs(d[i] - e_d[k]) <= corridor_m
+        absd = abs(dpo)
+        same = in_corr and absd <= SAME_MAX_RAD
+        opp = in_corr and absd >= OPPOSITE_MIN_RAD
+        cand[i] = near and not same and not opp and lane[i] >= 0
+        typ[i] = 1 if same else (2 if opp else 0)
+        c, g = _relative(e_s[k] - e_lon_ext, e_s[k] + e_lon_ext, s[i] - o_lon_ext,
+                         s[i] + o_lon_ext)
+        lon_pos[i], lon_gap[i] = lon_code[c], g
+        ye, yo = -e_d[k], -d[i]  # right-positive
+        c, g = _relative(ye - e_lat_ext, ye + e_lat_ext, yo - o_lat_ext, yo + o_lat_ext)
+        lat_pos[i], lat_gap[i] = lat_code[c], g
+        ego_ok[i] = e_d[k] <= left_ext[k]
+        o_ok[i] = d[i] > left_ext[k] if opp else True
+        lon_v = v[i] * np.cos(dpo)
+        o_lon[i] = max(-lon_v, 0.0) if opp else max(lon_v, 0.0)
+        o_lat[i] = -v[i] * np.sin(dpo)
+        ego_lon[i] = max(e_v[k] * np.cos(dpe), 0.0)
+        ego_lat[i] = -e_v[k] * np.sin(dpe)
+    return (typ, lon_pos, lon_gap, lat_pos, lat_gap, ego_lon, ego_lat, o_lon, o_lat, ego_ok, o_ok,
+            cand)
+
+
+@njit(cache=True)
+def _green(lane, step, sig_state, stop_start, stop_of_lane, stop_signal):
+    """A stop line on `lane` shows green at `step`."""
+    for q in range(stop_start[lane], stop_start[lane + 1]):
+        g = stop_signal[stop_of_lane[q]]
+        if g >= 0 and sig_state[step, g] == _GREEN:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _intersections(rows, s_ce, s_co, s_self, step, lane, length, v, e_s, e_len, e_lane,
+                   lane_width, in_junction, sig_state, stop_start, stop_of_lane, stop_signal,
+                   typ, lon_pos, lon_gap, lat_pos, lat_gap, ego_lat, o_lon, o_lat, ego_ok, o_ok,
+                   e_enter, e_leave, o_enter, o_leave, lon_code):
+    """Turn candidate rows whose path crosses the frame ahead of both into intersection rows
+    (in place)."""
+    for q in range(rows.shape[0]):
+        i, k = rows[q], step[rows[q]]
+        el = e_lane[k]
+        w_other, w_ego = lane_width[lane[i]], lane_width[el]
+        e_raw = s_ce[q] - 0.5 * w_other - (e_s[k] + 0.5 * e_len[k])
+        o_raw = s_co[q] - 0.5 * w_ego - (s_self[q] + 0.5 * length[i])
+        e_lv = s_ce[q] + 0.5 * w_other - (e_s[k] - 0.5 * e_len[k])
+        o_lv = s_co[q] + 0.5 * w_ego - (s_self[q] - 0.5 * length[i])
+        if not (e_lv > 0.0 and o_lv > 0.0):
+            continue
+        ego_j, obj_j = in_junction[el], in_junction[lane[i]]
+        g_e, g_o = False, False
+        if sig_state.shape[0] > 0:
+            g_e = _green(el, k, sig_state, stop_start, stop_of_lane, stop_signal)
+            g_o = _green(lane[i], k, sig_state, stop_start, stop_of_lane, stop_signal)
+        if (ego_j and not obj_j) or (ego_j == obj_j and g_e and not g_o):
+            typ[i] = 3
+        elif (obj_j and not ego_j) or (ego_j == obj_j and g_o and not g_e):
+            typ[i] = 4
+        else:
+            typ[i] = 5
+        c, g = _relative(o_raw, o_raw + length[i], e_raw, e_raw + e_len[k])
+        lon_pos[i], lon_gap[i] = lon_code[c], g
+        lat_pos[i], lat_gap[i] = 2, 0.0
+        e_enter[i], e_leave[i] = max(e_raw, 0.0), max(e_lv, 0.0)
+        o_enter[i], o_leave[i] = max(o_raw, 0.0), max(o_lv, 0.0)
+        o_lon[i], o_lat[i], ego_lat[i] = v[i], 0.0, 0.0
+        ego_ok[i], o_ok[i] = True, True
+
+
+# ------------------------------------------------------------------ the batched world model
+def _by_group(keys: np.ndarray):
+    """Yield (key, indices) of equal keys."""
+    order = np.argsort(keys, kind="stable")
+    sk = keys[order]
+    cuts = np.flatnonzero(np.diff(sk)) + 1
+    for idx in np.split(order, cuts):
+        if idx.size:
+            yield int(keys[idx[0]]), idx
+
+
+def _candidate_groups(row_frame: np.ndarray, lane: np.ndarray, ci: np.ndarray, one_frame: bool):
+    """Yield (frame id, lane, row indices) of the candidate rows `ci`, grouped."""
+    if one_frame:  # a handful of rows: plain dict grouping is cheapest
+        fid = int(row_frame[0])
+        groups: dict[int, list[int]] = {}
+        for i, ln in zip(ci.tolist(), lane[ci].tolist(), strict=True):
+            groups.setdefault(ln, []).append(i)
+        for ln, idx in groups.items():
+            yield fid, ln, np.array(idx, dtype=np.int64)
+        return
+    n_lanes = int(lane.max()) + 1
+    for key, g in _by_group(row_frame[ci] * n_lanes + lane[ci]):
+        fid, ln = divmod(key, n_lanes)
+        yield fid, ln, ci[g]
+
+
+def constellation_batch(
+    cache: WorldCache,
+    ego: EgoSteps,
+    rows: ObjectRows,
+    sig_state: np.ndarray | None = None,
+    corridor_m: float = 8.0,
+    range_m: float = 120.0,
+) -> cs.Constellations:
+    """One constellation per row (R,) for rows of many steps at once.
+
+    sig_state: (T, n_signals) int8 light state per signal id and step (`WorldCache.
+    signal_states`), None without lights. Row order is kept; rows beyond `range_m` are not
+    relevant (a caller may drop them before, with the same result for the others).
+    """
+    rm = cache.road_map
+    T, R = ego.x.shape[0], rows.x.shape[0]
+    e_s, e_d, e_h = np.empty(T), np.empty(T), np.empty(T)
+    s, d, h = np.empty(R), np.empty(R), np.empty(R)
+    left_ext = cache.left_extents(ego.frame)
+    row_frame = ego.frame[rows.step]
+    if T == 1:  # one step, one frame: no grouping
+        line = cache.frames[int(ego.frame[0])].line
+        e_s[:], e_d[:], e_h[:] = project(line, ego.x, ego.y)
+        s[:], d[:], h[:] = project(line, rows.x, rows.y)
+    else:
+        for fid, idx in _by_group(ego.frame):
+            line = cache.frames[fid].line
+            e_s[idx], e_d[idx], e_h[idx] = project(line, ego.x[idx], ego.y[idx])
+        for fid, idx in _by_group(row_frame):
+            line = cache.frames[fid].line
+            s[idx], d[idx], h[idx] = project(line, rows.x[idx], rows.y[idx])
+    (typ, lon_pos, lon_gap, lat_pos, lat_gap, ego_lon, ego_lat, o_lon, o_lat, ego_ok, o_ok,
+     cand) = _classify(rows.step, s, d, h, rows.x, rows.y, rows.yaw, rows.speed, rows.length,
+                       rows.width, rows.lane, e_s, e_d, e_h, ego.x, ego.y, ego.yaw, ego.speed,
+                       ego.length, ego.width, left_ext, corridor_m, range_m, _LON_CODE,
+                       _LAT_CODE)
+    e_enter, o_enter = np.zeros(R), np.zeros(R)
+    e_leave, o_leave = np.full(R, 1000.0), np.full(R, 1000.0)
+
+    ci = np.flatnonzero(cand)
+    if ci.size:
+        hit_rows, hit_ce, hit_co, hit_self = [], [], [], []
+        for fid, lane, idx in _candidate_groups(row_frame, rows.lane, ci, T == 1):
+            se, so = cache.crossings(fid, lane)
+            if se.size == 0:
+                continue
+            s_self, _, _ = project(cache.path(lane), rows.x[idx], rows.y[idx])
+            first = np.searchsorted(so, s_self - BEHIND_PATH_START_M, side="left")
+            ok = first < so.size
+            if ok.any():
+                hit_rows.append(idx[ok])
+                hit_ce.append(se[first[ok]])
+                hit_co.append(so[first[ok]])
+                hit_self.append(s_self[ok])
+        if hit_rows:
+            sig = (np.zeros((0, 0), np.int8) if sig_state is None
+                   else np.ascontiguousarray(sig_state, dtype=np.int8))
+            _intersections(
+                np.concatenate(hit_rows), np.concatenate(hit_ce), np.concatenate(hit_co),
+                np.concatenate(hit_self), rows.step, rows.lane, rows.length, rows.speed, e_s,
+                ego.length, ego.lane, rm.width_m, cache.lane_in_junction, sig,
+                cache.stop_start, cache.stop_of_lane, cache.stop_signal, typ,
+                lon_pos, lon_gap, lat_pos, lat_gap, ego_lat, o_lon, o_lat, ego_ok, o_ok,
+                e_enter, e_leave, o_enter, o_leave, _LON_CODE,
+            )
+    return cs.Constellations(
+        object_id=rows.id, object_index=rows.index, type=typ, lon_position=lon_pos,
+        lon_distance_m=lon_gap, lat_position=lat_pos, lat_distance_m=lat_gap,
+        ego_lon_speed_min_mps=ego_lon, ego_lon_speed_max_mps=ego_lon,
+        ego_lat_speed_min_mps=ego_lat, ego_lat_speed_max_mps=ego_lat,
+        other_lon_speed_min_mps=o_lon, other_lon_speed_max_mps=o_lon,
+        other_lat_speed_min_mps=o_lat, other_lat_speed_max_mps=o_lat,
+        ego_in_correct_lane=ego_ok, other_in_correct_lane=o_ok, ego_enter_m=e_enter,
+        ego_leave_m=e_leave, other_enter_m=o_enter, other_leave_m=o_leave,
     )
-    for k, p in enumerate(paths):
-        s_self[k] = project_on_polyline(p, states.xy[cand[k]][None])[0][0]
-    ea = route[:-1]
-    ed = np.diff(route, axis=0)
-    elen = np.linalg.norm(ed, axis=1)
-    es0 = np.concatenate([[0.0], np.cumsum(elen)])[:-1]
-    # segment i (ego) x segment j (candidate): a_e + t d_e = a_p + u d_p
-    den = ed[:, None, 0] * pd[None, :, 1] - ed[:, None, 1] * pd[None, :, 0]
-    diff = pa[None] - ea[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (diff[..., 0] * pd[None, :, 1] - diff[..., 1] * pd[None, :, 0]) / den
-        u = (diff[..., 0] * ed[:, None, 1] - diff[..., 1] * ed[:, None, 0]) / den
-    ok = (np.abs(den) > 1e-9) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-    ok &= (ps0[None] + u * plen[None]) >= s_self[owner][None] - 10.0
-    ii, jj = np.nonzero(ok)
-    if ii.size:
-        se = es0[ii] + t[ii, jj] * elen[ii]
-        so = ps0[jj] + u[ii, jj] * plen[jj]
-        own = owner[jj]
-        order = np.lexsort((so, own))
-        first = order[np.concatenate([[True], own[order][1:] != own[order][:-1]])]
-        hit[own[first]] = True
-        s_ego[own[first]] = se[first]
-        s_obj[own[first]] = so[first]
-    return hit, s_ego, s_obj, s_self
+
+
+def resolve_ego_lane(road_map: RoadMap, lane: int, x: float, y: float, yaw: float) -> int:
+    """The ego's lane; projected from its pose when unknown (-1). Raises if off the map."""
+    if lane < 0:
+        lane = int(road_map.project(np.array([[x, y]]), np.array([yaw]))[0][0])
+    if lane < 0:
+        raise InvalidStateError("the ego is not on any lane of the road map; RSS needs a lane.")
+    return lane
 
 
 def build_constellations(
@@ -168,122 +344,37 @@ def build_constellations(
     lights: TrafficLights | None = None,
     corridor_m: float = 8.0,
     range_m: float = 120.0,
+    cache: WorldCache | None = None,
+    only_near: bool = False,
 ) -> cs.Constellations:
     """One constellation per other actor (M = N - 1 rows, in actor order).
 
     states: all N actors; ego_index: the ego's row; ego_route_lanes: optional planned lanes;
     lights: optional signal states (intersection priority); corridor_m: lateral reach [m] of
     same/opposite-direction constellations; range_m: actors farther than this [m] from the ego
-    are not relevant.
+    are not relevant; cache: a `WorldCache` of `road_map` to reuse between steps; only_near:
+    keep only the rows within `range_m` (the others are not relevant anyway).
     """
     n = states.n
     if not 0 <= ego_index < n:
         raise InvalidStateError(f"ego_index {ego_index} is not a row of the {n} actor states.")
-    ego_lane = int(states.lane[ego_index])
-    if ego_lane < 0:
-        ego_lane = int(
-            road_map.project(states.xy[ego_index][None], states.yaw[ego_index : ego_index + 1])[0][
-                0
-            ]
-        )
-    if ego_lane < 0:
-        raise InvalidStateError("the ego is not on any lane of the road map; RSS needs a lane.")
-    route, _ = route_polyline(road_map, ego_lane, ego_route_lanes)
-    others = np.delete(np.arange(n), ego_index)
-    xy = states.xy
-    s_all, d_all, h_all = project_on_polyline(route, xy)
-    dpsi = _wrap(states.yaw - h_all)
-    half_l, half_w = states.length / 2, states.width / 2
-    lon_ext = np.abs(half_l * np.cos(dpsi)) + np.abs(half_w * np.sin(dpsi))
-    lat_ext = np.abs(half_l * np.sin(dpsi)) + np.abs(half_w * np.cos(dpsi))
-    y_all = -d_all  # right-positive lateral coordinate
-    v = states.speed
-    lon_v = v * np.cos(dpsi)
-    lat_v = -v * np.sin(dpsi)
-
+    if cache is None or cache.road_map is not road_map:
+        cache = WorldCache(road_map)
     e = ego_index
-    o = others
-    near = np.linalg.norm(xy[o] - xy[e], axis=1) <= range_m
-    in_corr = near & (np.abs(d_all[o] - d_all[e]) <= corridor_m)
-    absd = np.abs(dpsi[o])
-    same = in_corr & (absd <= SAME_MAX_RAD)
-    opp = in_corr & (absd >= OPPOSITE_MIN_RAD)
-    cand_mask = near & ~same & ~opp & (states.lane[o] >= 0)
-    cand = o[cand_mask]
-    hit, s_ce, s_co, s_self = _crossings(road_map, route, states, cand)
-
-    lon_pos, lon_gap = cs.relative_longitudinal_position(
-        s_all[e] - lon_ext[e], s_all[e] + lon_ext[e], s_all[o] - lon_ext[o], s_all[o] + lon_ext[o]
-    )
-    lat_pos, lat_gap = cs.relative_lateral_position(
-        y_all[e] - lat_ext[e], y_all[e] + lat_ext[e], y_all[o] - lat_ext[o], y_all[o] + lat_ext[o]
-    )
-    left_ext = _left_extent_m(road_map, ego_lane)
-    m = o.shape[0]
-    typ = np.where(same, cs.SAME_DIRECTION, np.where(opp, cs.OPPOSITE_DIRECTION, cs.NOT_RELEVANT))
-    ego_correct = np.full(m, bool(d_all[e] <= left_ext))
-    other_correct = np.where(opp, d_all[o] > left_ext, True)
-    other_lon = np.where(opp, np.maximum(-lon_v[o], 0.0), np.maximum(lon_v[o], 0.0))
-    other_lat = lat_v[o]
-    ego_enter = np.zeros(m)
-    ego_leave = np.full(m, 1000.0)
-    other_enter = np.zeros(m)
-    other_leave = np.full(m, 1000.0)
-
-    if hit.any():
-        rows = np.flatnonzero(cand_mask)[hit]
-        ci = cand[hit]
-        w_other = road_map.width_m[states.lane[ci]]
-        w_ego = road_map.width_m[ego_lane]
-        e_raw = s_ce[hit] - 0.5 * w_other - (s_all[e] + half_l[e])
-        o_raw = s_co[hit] - 0.5 * w_ego - (s_self[hit] + half_l[ci])
-        e_leave = s_ce[hit] + 0.5 * w_other - (s_all[e] - half_l[e])
-        o_leave = s_co[hit] + 0.5 * w_ego - (s_self[hit] - half_l[ci])
-        ahead = (e_leave > 0) & (o_leave > 0)
-        rows, ci = rows[ahead], ci[ahead]
-        e_raw, o_raw, e_leave, o_leave = e_raw[ahead], o_raw[ahead], e_leave[ahead], o_leave[ahead]
-        ego_in_j = road_map.junction[ego_lane] >= 0
-        obj_in_j = road_map.junction[states.lane[ci]] >= 0
-        green = _has_green(road_map, np.concatenate([[ego_lane], states.lane[ci]]), lights)
-        ego_p = (ego_in_j & ~obj_in_j) | ((ego_in_j == obj_in_j) & green[0] & ~green[1:])
-        obj_p = (obj_in_j & ~ego_in_j) | ((ego_in_j == obj_in_j) & green[1:] & ~green[0])
-        typ[rows] = np.where(
-            ego_p,
-            cs.INTERSECTION_EGO_PRIORITY,
-            np.where(obj_p, cs.INTERSECTION_OBJECT_PRIORITY, cs.INTERSECTION_SAME_PRIORITY),
-        )
-        ip, ig = cs.intersection_relative_position(
-            e_raw, states.length[e], o_raw, states.length[ci]
-        )
-        lon_pos[rows], lon_gap[rows] = ip, ig
-        lat_pos[rows], lat_gap[rows] = cs.LAT_OVERLAP, 0.0
-        ego_enter[rows] = np.maximum(e_raw, 0.0)
-        ego_leave[rows] = np.maximum(e_leave, 0.0)
-        other_enter[rows] = np.maximum(o_raw, 0.0)
-        other_leave[rows] = np.maximum(o_leave, 0.0)
-        other_lon[rows] = v[ci]
-        other_lat[rows] = 0.0
-        ego_correct[rows] = True
-        other_correct[rows] = True
-
-    ego_lon = max(float(lon_v[e]), 0.0)
-    ego_lat = float(lat_v[e])
-    return cs.Constellations.from_arrays(
-        object_id=states.id[o],
-        object_index=o,
-        type=typ,
-        lon_position=lon_pos,
-        lon_distance_m=lon_gap,
-        lat_position=lat_pos,
-        lat_distance_m=lat_gap,
-        ego_lon_speed_mps=np.full(m, ego_lon),
-        ego_lat_speed_mps=np.where(np.isin(typ, cs.INTERSECTION_TYPES), 0.0, ego_lat),
-        other_lon_speed_mps=other_lon,
-        other_lat_speed_mps=other_lat,
-        ego_in_correct_lane=ego_correct,
-        other_in_correct_lane=other_correct,
-        ego_enter_m=ego_enter,
-        ego_leave_m=ego_leave,
-        other_enter_m=other_enter,
-        other_leave_m=other_leave,
-    )
+    lane = resolve_ego_lane(road_map, int(states.lane[e]), float(states.x[e]),
+                            float(states.y[e]), float(states.yaw[e]))
+    route = () if ego_route_lanes is None else tuple(np.asarray(ego_route_lanes).tolist())
+    fid = cache.frame_id(lane, route)
+    ego = EgoSteps(states.x[e:e + 1], states.y[e:e + 1], states.yaw[e:e + 1],
+                   states.speed[e:e + 1], states.length[e:e + 1], states.width[e:e + 1],
+                   np.array([lane], np.int64), np.array([fid], np.int64))
+    o = np.delete(np.arange(n), e)
+    if only_near:
+        o = o[np.hypot(states.x[o] - states.x[e], states.y[o] - states.y[e]) <= range_m]
+    rows = ObjectRows(np.zeros(o.size, np.int64), states.id[o], o, states.x[o], states.y[o],
+                      states.yaw[o], states.speed[o], states.length[o], states.width[o],
+                      states.lane[o].astype(np.int64))
+    sig = None
+    if lights is not None:
+        sig = cache.signal_states(lights.ids, np.asarray(lights.state)[None])
+    return constellation_batch(cache, ego, rows, sig, corridor_m, range_m)

@@ -1,0 +1,218 @@
+"""Geometry the lane-based RSS world model reuses from step to step, cached per road map.
+
+- a **frame**: the ego's lane followed by its route ahead (successor lanes; beyond the route, or
+  after the first step that is not a successor, the straightest successor) as one centre-line
+  polyline of up to `horizon_m`; it changes only when the ego's lane or route does, so a run of
+  steps shares one frame;
+- a **path**: an object's own lane followed by straightest successors for `path_m`;
+- the **crossings** of a frame with a path: every (s on frame, s on path) where they cross.
+
+`WorldCache` is an explicit object (held by a policy for a run, or built by the replay for one
+log), never module state. Polylines are float64 (K, 2) with per-segment arrays for the kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from sffaudit.log import LightState, RoadMap
+from sffaudit.log.roadmap import TURN_STRAIGHT
+
+
+@dataclass(frozen=True, eq=False)
+class Polyline:
+    """points (K, 2) [m]; per segment (K-1,): start x/y, direction dx/dy, length, start arc
+    length s0 [m], heading [rad]; on_junction (K-1,) bool."""
+
+    points: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    length: np.ndarray
+    s0: np.ndarray
+    heading: np.ndarray
+    on_junction: np.ndarray
+
+    @classmethod
+    def of(cls, points: np.ndarray, on_junction: np.ndarray) -> Polyline:
+        a = points[:-1]
+        d = np.diff(points, axis=0)
+        seg_len = np.linalg.norm(d, axis=1)
+        s0 = np.concatenate([[0.0], np.cumsum(seg_len)])[:-1]
+        return cls(points, np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1]),
+                   np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]), seg_len, s0,
+                   np.arctan2(d[:, 1], d[:, 0]), on_junction)
+
+
+def straightest_successor(road_map: RoadMap, lane: int) -> int:
+    """The successor marked straight, else the first one; -1 at a dead end."""
+    succ = road_map.successors(lane)
+    if succ.size == 0:
+        return -1
+    straight = succ[road_map.turn[succ] == TURN_STRAIGHT]
+    return int(straight[0]) if straight.size else int(succ[0])
+
+
+def lane_chain(road_map: RoadMap, lane: int, route: tuple[int, ...], horizon_m: float,
+               max_lanes: int = 12) -> tuple[int, ...]:
+    """`lane`, then the route's lanes while each is a successor of the last, then straightest
+    successors, until `horizon_m` [m] or `max_lanes` lanes."""
+    rest = list(route)
+    if lane in rest:
+        rest = rest[rest.index(lane) + 1 :]
+    lanes = [int(lane)]
+    length = float(road_map.lane_length_m[lane])
+    while length < horizon_m and len(lanes) < max_lanes:
+        succ = road_map.successors(lanes[-1])
+        if succ.size == 0:
+            break
+        if rest and rest[0] in succ.tolist():
+            nxt = int(rest.pop(0))
+        else:
+            rest = []
+            nxt = straightest_successor(road_map, lanes[-1])
+        lanes.append(nxt)
+        length += float(road_map.lane_length_m[nxt])
+    return tuple(lanes)
+
+
+def chain_polyline(road_map: RoadMap, lanes: tuple[int, ...]) -> Polyline:
+    """The lanes' centre lines joined into one polyline (shared end points once)."""
+    pts, junc = [], []
+    for k, lane in enumerate(lanes):
+        p = road_map.lane_points(lane)
+        if k and np.allclose(p[0], pts[-1][-1]):
+            p = p[1:]
+        pts.append(p)
+        junc.append(np.full(p.shape[0], road_map.junction[lane] >= 0))
+    points = np.concatenate(pts)
+    on_junction = np.concatenate(junc)[1:]
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
+    return Polyline.of(points[keep], on_junction[keep[1:]])
+
+
+def left_extent_m(road_map: RoadMap, lane: int) -> float:
+    """Distance from the lane centre to the left edge of its same-direction lanes [m]."""
+    ext = 0.5 * float(road_map.width_m[lane])
+    cur, hops = lane, 0
+    while road_map.left[cur] >= 0 and hops < 8:
+        cur = int(road_map.left[cur])
+        ext += float(road_map.width_m[cur])
+        hops += 1
+    return ext
+
+
+@njit(cache=True)
+def _crossings(fax, fay, fdx, fdy, flen, fs0, pax, pay, pdx, pdy, plen, ps0):
+    """All crossings of two polylines' segments: (s on the first, s on the second) [m]."""
+    n, m = fax.shape[0], pax.shape[0]
+    out_e, out_o = [], []
+    for j in range(m):
+        pminx, pmaxx = min(pax[j], pax[j] + pdx[j]), max(pax[j], pax[j] + pdx[j])
+        pminy, pmaxy = min(pay[j], pay[j] + pdy[j]), max(pay[j], pay[j] + pdy[j])
+        for i in range(n):
+            if max(fax[i], fax[i] + fdx[i]) < pminx or min(fax[i], fax[i] + fdx[i]) > pmaxx:
+                continue
+            if max(fay[i], fay[i] + fdy[i]) < pminy or min(fay[i], fay[i] + fdy[i]) > pmaxy:
+                continue
+            den = fdx[i] * pdy[j] - fdy[i] * pdx[j]
+            if abs(den) <= 1e-9:
+                continue
+            ex, ey = pax[j] - fax[i], pay[j] - fay[i]
+            t = (ex * pdy[j] - ey * pdx[j]) / den
+            u = (ex * fdy[i] - ey * fdx[i]) / den
+            if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+                out_e.append(fs0[i] + t * flen[i])
+                out_o.append(ps0[j] + u * plen[j])
+    return np.array(out_e, dtype=np.float64), np.array(out_o, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """The ego frame: lanes, polyline, the ego lane's left extent [m] and width [m]."""
+
+    lanes: tuple[int, ...]
+    line: Polyline
+    left_extent_m: float
+    ego_lane_width_m: float
+
+
+class WorldCache:
+    """Frames, lane paths and their crossings for one road map, built on first use."""
+
+    def __init__(self, road_map: RoadMap, horizon_m: float = 200.0, path_m: float = 80.0):
+        self.road_map = road_map
+        self.horizon_m = horizon_m
+        self.path_m = path_m
+        self.frames: list[Frame] = []
+        self._frame_ids: dict[tuple[int, ...], int] = {}
+        self._frame_of_route: dict[tuple[int, ...], int] = {}
+        self._paths: dict[int, Polyline] = {}
+        self._crossings: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        rm = road_map
+        self.lane_in_junction = (rm.junction >= 0).astype(np.bool_)
+        # stop lines per lane (CSR) for "the lane's stop line shows green"
+        order = np.argsort(rm.stop_lane, kind="stable")
+        self.stop_of_lane = order.astype(np.int64)
+        counts = np.bincount(rm.stop_lane, minlength=rm.n_lanes) if rm.stop_lane.size else (
+            np.zeros(rm.n_lanes, dtype=np.int64))
+        self.stop_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.stop_signal = rm.stop_signal.astype(np.int64)
+        self.n_signals = int(rm.signal_junction.shape[0])
+
+    def left_extents(self, frame_ids: np.ndarray) -> np.ndarray:
+        """(T,) left extent [m] of each step's frame."""
+        if frame_ids.shape[0] == 1:
+            return np.array([self.frames[int(frame_ids[0])].left_extent_m])
+        return np.array([f.left_extent_m for f in self.frames])[frame_ids]
+
+    def frame_id(self, ego_lane: int, route: tuple[int, ...]) -> int:
+        """Id of the frame for the ego on `ego_lane` with `route` ahead (lanes)."""
+        key = (int(ego_lane), *route)
+        fid = self._frame_of_route.get(key)
+        if fid is not None:
+            return fid
+        lanes = lane_chain(self.road_map, int(ego_lane), route, self.horizon_m)
+        fid = self._frame_ids.get(lanes)
+        if fid is None:
+            fid = len(self.frames)
+            rm = self.road_map
+            self.frames.append(Frame(lanes, chain_polyline(rm, lanes),
+                                     left_extent_m(rm, lanes[0]), float(rm.width_m[lanes[0]])))
+            self._frame_ids[lanes] = fid
+        self._frame_of_route[key] = fid
+        return fid
+
+    def path(self, lane: int) -> Polyline:
+        p = self._paths.get(lane)
+        if p is None:
+            p = chain_polyline(self.road_map, lane_chain(self.road_map, lane, (), self.path_m))
+            self._paths[lane] = p
+        return p
+
+    def crossings(self, frame_id: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
+        """(s on the frame, s on the lane's path) [m] of every crossing, sorted by the latter."""
+        key = (frame_id, lane)
+        c = self._crossings.get(key)
+        if c is None:
+            f, p = self.frames[frame_id].line, self.path(lane)
+            se, so = _crossings(f.ax, f.ay, f.dx, f.dy, f.length, f.s0,
+                                p.ax, p.ay, p.dx, p.dy, p.length, p.s0)
+            order = np.lexsort((se, so))
+            c = (se[order], so[order])
+            self._crossings[key] = c
+        return c
+
+    def signal_states(self, light_ids: np.ndarray, light_state: np.ndarray) -> np.ndarray:
+        """(T, n_signals) int8 states by signal id (OFF where unknown) from (T, G) states of
+        the groups `light_ids` (G,)."""
+        light_state = np.atleast_2d(np.asarray(light_state))
+        out = np.full((light_state.shape[0], self.n_signals), LightState.OFF, dtype=np.int8)
+        ids = np.asarray(light_ids, dtype=np.int64)
+        ok = (ids >= 0) & (ids < self.n_signals)
+        out[:, ids[ok]] = light_state[:, ok]
+        return out
