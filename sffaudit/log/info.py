@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,8 @@ def _from_summary(path: Path) -> dict[str, Any] | None:
             if summary is None or summary.statistics is None:
                 return None
             metadata = {m.name: dict(m.metadata) for m in mcap.iter_metadata()}
-        except (McapError, ValueError, OSError, EOFError):
+        except (McapError, ValueError, OSError, EOFError, struct.error, KeyError, IndexError):
+            # a damaged summary: fall back to the full record walk, which names the problem
             return None
     if RUN_METADATA not in metadata:
         return None

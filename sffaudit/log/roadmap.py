@@ -255,7 +255,7 @@ class RoadMap:
             return rm
         except LogFormatError:
             raise
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise LogFormatError(f"{source}: the road map is malformed ({exc}).") from None
 
     def check(self, n_lanes: int | None = None) -> None:
@@ -276,6 +276,14 @@ class RoadMap:
             raise ValueError("a stop line refers to a signal group that does not exist")
         if not (np.all(self.width_m > 0) and np.all(np.isfinite(self.width_m))):
             raise ValueError("a lane width is not a positive number")
+        for name in ("speed_limit_mps", "stop_s", "junction_center", "junction_radius_m"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} holds a value that is not finite")
+        n_junctions = self.junction_center.shape[0]
+        for name in ("junction", "signal_junction"):
+            a = getattr(self, name)
+            if a.size and (a.min() < -1 or a.max() >= n_junctions):
+                raise ValueError(f"{name} refers to a junction that does not exist")
 
 
 def _wrap(angle_rad: np.ndarray) -> np.ndarray:

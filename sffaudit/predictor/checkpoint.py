@@ -83,11 +83,17 @@ def load_checkpoint(path: str | Path) -> tuple[ClaimPredictor, RasterConfig, dic
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
     ):
         raise CheckpointError(f"{path}: holds no state_dict of named tensors.")
-    model = ClaimPredictor(model_cfg)
-    expected = model.state_dict()
+    try:  # shapes from a model on the meta device: a config that lies about sizes allocates nothing
+        with torch.device("meta"):
+            expected = {k: v.shape for k, v in ClaimPredictor(model_cfg).state_dict().items()}
+    except (TypeError, ValueError, RuntimeError, OverflowError) as exc:
+        raise CheckpointError(
+            f"{config_path(path)}: its model sizes cannot build a predictor "
+            f"({type(exc).__name__}); retrain or restore the file."
+        ) from None
     missing = sorted(set(expected) - set(state))
     extra = sorted(set(state) - set(expected))
-    wrong = [k for k in expected if k in state and state[k].shape != expected[k].shape]
+    wrong = [k for k in expected if k in state and state[k].shape != expected[k]]
     if missing or extra or wrong:
         raise CheckpointError(
             f"{path}: does not match {config_path(path).name} (missing {missing[:3]}, "
@@ -95,6 +101,7 @@ def load_checkpoint(path: str | Path) -> tuple[ClaimPredictor, RasterConfig, dic
         )
     if not all(bool(torch.isfinite(v).all()) for v in state.values() if v.is_floating_point()):
         raise CheckpointError(f"{path}: holds non-finite weights; retrain the predictor.")
+    model = ClaimPredictor(model_cfg)  # its size now matches the tensors read from the file
     model.load_state_dict(state, strict=True)
     model.eval()
     return model, raster_cfg, info
