@@ -16,6 +16,8 @@ from sffaudit.policies.base import Observation, Policy
 _REGISTRY: dict[str, str] = {
     "none": "sffaudit.policies.none:NonePolicy",
     "autopilot": "sffaudit.policies.autopilot:AutopilotPolicy",
+    "rss": "sffaudit.policies.rss:RssPolicy",
+    "sff": "sffaudit.policies.sff:SffPolicy",
 }
 
 

@@ -1,0 +1,281 @@
+"""The SFF driving policy: selection rule, parameters, scenarios in the real World, recording."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from sffaudit.errors import ConfigError
+from sffaudit.log import ActorFlag, EventKind, LightState
+from sffaudit.policies import make_policy, policy_names
+from sffaudit.policies.sff import SffPolicy
+from sffaudit.policies.sff_select import candidate_grid, select
+from simulator.config import ScenarioConfig
+from simulator.world import World
+
+EGO = 0
+
+
+# ---------------------------------------------------------------- selection rule
+def test_zero_potential_stays_zero_and_nominal_wins_when_free():
+    acc = np.array([-8.0, -4.0, 0.0, 1.0, 2.0])
+    rho = np.array([[0.0], [0.0], [0.0], [0.5], [1.0]])  # leader: more accel, more overlap
+    sel = select(acc, 4, rho, np.zeros(1), np.zeros(1), 2.0, 10.0, 0.9, 1e-6)
+    assert acc[sel.index] == 0.0  # the largest acceleration keeping rho at 0
+    assert sel.binding == 0
+    free = select(acc, 3, np.zeros((5, 1)), np.zeros(1), np.zeros(1), 1.0, 10.0, 0.9, 1e-6)
+    assert acc[free.index] == 1.0 and free.binding == -1
+
+
+def test_positive_potential_must_not_rise_and_falls_to_braking():
+    acc = np.array([-8.0, -4.0, 0.0, 2.0])
+    rho = np.array([[0.2], [0.6], [1.0], [1.5]])
+    # previously 0.5: only candidates at or below 0.5 are admissible -> -8
+    sel = select(acc, 3, rho, np.array([1.5]), np.array([0.5]), 2.0, 10.0, 0.9, 1e-6)
+    assert acc[sel.index] == -8.0
+    assert sel.admissible.tolist() == [True, False, False, False]
+
+
+def test_rear_threat_accelerates_away_with_least_rise():
+    acc = np.array([-8.0, -2.0, 0.0, 2.0])
+    ahead = np.zeros(4)
+    behind = np.array([3.0, 2.0, 1.0, 0.4])  # braking raises the follower's overlap
+    rho = np.stack([ahead, behind], 1)
+    sel = select(acc, 1, rho, np.array([0.0, 1.0]), np.array([0.0, 0.0]), -2.0, 0.3, 0.9, 1e-6,
+                 behind=np.array([False, True]))
+    assert acc[sel.index] == 2.0
+    # the same unavoidable overlap AHEAD forces the safety procedure instead
+    front = select(acc, 1, rho[:, ::-1], np.array([1.0, 0.0]), np.zeros(2), -2.0, 0.3, 0.9,
+                   1e-6, behind=np.array([False, False]))
+    assert front.index == 0 and front.binding == 0
+
+
+def test_jerk_band_yields_to_constraint():
+    acc, i_nom = candidate_grid(2.0, 2.0, 8.0, 3.0, 0.3)
+    assert acc[0] == -8.0 and acc[-1] == 3.0 and np.isclose(acc[i_nom], 2.0)
+    rho = np.where(acc[:, None] > -5.0, 1.0, 0.0)  # only hard braking keeps rho at 0
+    sel = select(acc, i_nom, rho, np.zeros(1), np.zeros(1), 2.0, 0.3, 0.9, 1e-6)
+    assert acc[sel.index] <= -5.0  # far outside the jerk band: the constraint wins
+
+
+# ---------------------------------------------------------------- parameters
+def test_registry_params_roundtrip_and_errors():
+    assert {"sff", "rss"} <= set(policy_names())
+    pol = make_policy("sff")
+    params = json.loads(json.dumps(pol.params))
+    assert params["sff"]["margin_m"] > 0.3  # the ego's expanded margin
+    assert params["ego_reaction_s"] > params["other_reaction_s"]
+    assert params["brake"] in ("max", "comfort")
+    assert SffPolicy(**params).params == params
+    with pytest.raises(ConfigError, match="predictor"):
+        make_policy("sff", claimed_sets="predictor", predictor_path="x.pt")
+    with pytest.raises(ConfigError, match="unknown"):
+        make_policy("sff", bogus=1)
+    with pytest.raises(ConfigError, match="brake"):
+        make_policy("sff", brake="soft")
+
+
+# ---------------------------------------------------------------- scenarios
+def _place(w: World, row: int, lane: int, s_m: float, v_mps: float) -> None:
+    x, y, h = w.geometry.pose(np.array([lane]), np.array([s_m]))
+    w.x[row], w.y[row], w.yaw[row] = x[0], y[0], h[0]
+    w.lane[row], w.s[row], w.d[row] = lane, s_m, 0.0
+    w.speed[row], w.accel[row], w.steer[row] = v_mps, 0.0, 0.0
+    w.prev_lane[row], w.next_conn[row] = -1, -1
+
+
+def _straight_successor(w: World, lane: int) -> int:
+    rm = w.road_map
+    succ = rm.successors(lane)
+    return int(succ[np.argmax(rm.turn[succ] == 1)])
+
+
+def _drive(w: World, pol, obs, steps: int, on_step=None):
+    decisions, hit = [], None
+    for k in range(steps):
+        if on_step is not None:
+            obs = on_step(k, obs)
+        d = pol.decide(obs)
+        decisions.append(d)
+        res = w.step(d.accel_mps2, d.steer_rad)
+        obs = res.observation
+        for e in res.events:
+            if e.kind == EventKind.COLLISION and EGO in (e.actor, e.other):
+                hit = e
+        if res.done:
+            break
+    return obs, decisions, hit
+
+
+def _leader_scenario(leader_s_m: float = 30.0, leader_v_mps: float = 11.0, **params):
+    """Ego at 11 m/s and a leader (centre 28 m ahead at 11 m/s by default) on a long straight
+    lane; at step 10 the leader brakes at its maximum and stays stopped."""
+    w = World(ScenarioConfig(n_npcs=1, aggression="no"))
+    w.reset(0)
+    rm = w.road_map
+    road = np.flatnonzero((rm.junction < 0) & (rm.lane_length_m > 70))
+    stop_at = dict(zip(rm.stop_lane.tolist(), rm.stop_s.tolist(), strict=True))
+    lane = int(road[0])
+    assert stop_at.get(lane, 1e9) > 40.0
+    nxt = _straight_successor(w, lane)
+    w.driver.dest_lane[[EGO, 1]] = int(rm.successors(nxt)[0])
+    w.driver.dest_s[[EGO, 1]] = 50.0
+    _place(w, EGO, lane, 2.0, 11.0)
+    _place(w, 1, lane, leader_s_m, leader_v_mps)
+    w.flags[1] = 0
+    obs = w._observe()
+    pol = make_policy("sff", **params)
+    pol.reset(obs)
+
+    def brake_leader(k, obs):
+        if k == 10:
+            w.flags[1] |= np.uint32(ActorFlag.COLLIDED)
+        return obs
+
+    return w, pol, obs, brake_leader
+
+
+def test_follows_a_hard_braking_leader_without_collision():
+    w, pol, obs, brake_leader = _leader_scenario()
+    obs, decisions, hit = _drive(w, pol, obs, 200, brake_leader)
+    assert hit is None
+    assert obs.states.speed[EGO] < 0.05  # stopped behind it
+    gap = np.hypot(w.x[1] - w.x[EGO], w.y[1] - w.y[EGO]) - 0.5 * (w.length[1] + w.length[EGO])
+    assert 0.3 < gap < 12.0
+    braking = [d for d in decisions if d.accel_mps2 < -0.5]
+    assert braking and any(d.binding_actor == int(w.id[1]) for d in braking)
+    assert any("instead of" in d.rationale and "#1" in d.rationale for d in braking)
+    assert all(d.rho >= 0.0 for d in decisions)
+    jerk = np.abs(np.diff([d.accel_mps2 for d in decisions])) / obs.dt_s
+    assert np.median(jerk) < 1.0  # smooth almost everywhere
+
+
+def test_force_and_margin_on_request():
+    # a stopped car 6 m (bumper to bumper) ahead of the ego at 11 m/s: the overlap of the claims
+    # cannot be avoided any more, rho > 0 on every step until contact
+    w, pol, obs, brake_leader = _leader_scenario(12.7, 0.0, with_force=True)
+    obs, decisions, hit = _drive(w, pol, obs, 30, brake_leader)
+    pos = [d for d in decisions if d.rho > 0]
+    assert pos and all(d.terms["force_computed"] == 1.0 for d in pos)
+    yaw = obs.states.yaw[EGO]
+    along = [d.force[0] * np.cos(yaw) + d.force[1] * np.sin(yaw) for d in pos]
+    assert np.median(along) < 0.0  # the leader pushes the ego back
+    assert all(d.accel_mps2 <= -7.9 for d in pos)  # full braking: the safety procedure
+    assert all("safety procedure" in d.rationale for d in pos)
+    assert all(abs(d.margin) < 1e-3 for d in pos)  # the procedure meets the constraint exactly
+    assert all(d.force == (0.0, 0.0, 0.0, 0.0) for d in decisions if d.rho == 0)
+
+
+def _red_light_runner_setup(seed: int = 0):
+    """Ego on a green approach, an NPC on the crossing approach (red for it) that runs the
+    light: both reach the conflict zone at the same time at 11 m/s."""
+    w = World(ScenarioConfig(n_npcs=1, aggression="no"))
+    w.reset(seed)
+    rm, g = w.road_map, w.geometry
+    t = 0.0
+    for _ in range(400):
+        now, later = w._timing.states(t), w._timing.states(t + 7.0)
+        for i, lane_e in enumerate(rm.stop_lane):
+            sig_e = rm.stop_signal[i]
+            if now[sig_e] != LightState.GREEN or later[sig_e] != LightState.GREEN:
+                continue
+            ce = _straight_successor(w, int(lane_e))
+            for k, lane_c in enumerate(rm.stop_lane):
+                sig_c = rm.stop_signal[k]
+                if rm.junction[ce] != rm.signal_junction[sig_c] or now[sig_c] != LightState.RED:
+                    continue
+                cc = _straight_successor(w, int(lane_c))
+                if g.conflict[ce, cc] and rm.turn[ce] == 1 and rm.turn[cc] == 1:
+                    return w, t, int(lane_e), ce, int(lane_c), cc
+        t += 0.5
+    raise AssertionError("no crossing found")
+
+
+def test_stops_for_a_vehicle_running_a_red_light_across_its_path():
+    w, t_green, lane_e, ce, lane_c, cc = _red_light_runner_setup()
+    rm, g = w.road_map, w.geometry
+    w._step = int(round(t_green / w.config.dt_s))
+    w._light_state[:] = w._timing.states(t_green)
+    to_conflict = 42.0
+    s_e = float(rm.lane_length_m[lane_e]) + g.zone_in[ce, cc] - to_conflict
+    s_c = float(rm.lane_length_m[lane_c]) + g.zone_in[cc, ce] - to_conflict
+    assert s_e > 0 and s_c > 0
+    _place(w, EGO, lane_e, s_e, 11.0)
+    _place(w, 1, lane_c, s_c, 11.0)
+    w.flags[1] = 0
+    w.driver.dest_lane[EGO] = int(rm.successors(ce)[0])
+    w.driver.dest_lane[1] = int(rm.successors(cc)[0])
+    w.driver.dest_s[[EGO, 1]] = 40.0
+    w.driver.light_lane[1] = lane_c  # the NPC has decided to run this red light
+    w.driver.ignore_light[1] = True
+    obs = w._observe()
+    pol = make_policy("sff")
+    pol.reset(obs)
+    obs, decisions, hit = _drive(w, pol, obs, 160)
+    assert hit is None
+    runner = int(w.id[1])
+    assert any(d.binding_actor == runner and d.accel_mps2 < 0 for d in decisions)
+    assert min(d.accel_mps2 for d in decisions) < -1.0
+    # the NPC really ran the red light through the ego's path
+    assert rm.junction[w.lane[1]] < 0 and w.prev_lane[1] >= 0
+
+
+def _episode(aggression: str, seed: int, steps: int) -> tuple[int, bool]:
+    """(steps driven, whether the ego collided) of one run."""
+    w = World(ScenarioConfig(aggression=aggression))
+    obs = w.reset(seed)
+    pol = make_policy("sff")
+    pol.reset(obs)
+    obs, decisions, hit = _drive(w, pol, obs, steps)
+    return len(decisions), hit is not None
+
+
+def test_short_run_at_no_aggression_drives_without_collision():
+    w = World(ScenarioConfig(aggression="no"))
+    obs = w.reset(1)
+    pol = make_policy("sff")
+    pol.reset(obs)
+    travelled = 0.0
+
+    def count(k, o):
+        nonlocal travelled
+        travelled += float(o.states.speed[EGO]) * o.dt_s
+        return o
+
+    obs, decisions, hit = _drive(w, pol, obs, 1200, count)
+    assert hit is None
+    assert travelled > 200.0
+    assert abs(obs.lane_offset_m[EGO]) < 1.5
+    assert all(np.isfinite(d.accel_mps2) and np.isfinite(d.steer_rad) for d in decisions)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_5000_steps_at_no_aggression(seed):
+    n, collided = _episode("no", seed, 5000)
+    assert not collided and n == 5000
+
+
+# ---------------------------------------------------------------- recording and audit replay
+def test_record_and_recorded_rho_matches_replay(tmp_path):
+    from sffaudit.audit.sff_replay import policy_rho_at
+    from sffaudit.log import read
+    from sffaudit.record import record_run
+
+    out = tmp_path / "sff.mcap"
+    summary = record_run(out, policy="sff", aggression="high", seed=0, steps=400)
+    assert summary.steps >= 1
+    log = read(out)
+    params = log.meta.policy_params
+    assert params["sff"]["margin_m"] == make_policy("sff").params["sff"]["margin_m"]
+    dec = log.decisions.drop_duplicates("step", keep="last")
+    hit = dec[dec["binding_actor"] >= 0]
+    assert len(hit) > 0
+    hit = hit.iloc[:: max(1, len(hit) // 12)]
+    rows = np.searchsorted(log.states.steps, hit["step"].to_numpy())
+    ego_col = log.states.column(int(log.meta.ego_id))
+    replay = policy_rho_at(log, ego_col, rows, hit["binding_actor"].to_numpy(), params)
+    close = np.isclose(replay, hit["rho"].to_numpy(), rtol=1e-6, atol=1e-9)
+    assert close.mean() >= 0.8  # the audit replays the ego's path from the lanes it drove
