@@ -26,6 +26,7 @@ class AuditConfig:
     blame analysis looks [s]. hard_brake_mps2: threshold of a hard brake (decel below minus this).
     top_k: number of highest-potential moments in the trace. consistency_tol: relative/absolute
     tolerance for online-vs-recomputed decision terms. rss: whether to recompute RSS per step.
+    violation_tol [m^2]: a constraint margin below minus this counts as a violation.
     """
 
     claimed_sets: str = "procedure"
@@ -37,6 +38,7 @@ class AuditConfig:
     consistency_tol: float = 0.05
     rss: bool = True
     ttc_horizon_s: float = 10.0
+    violation_tol: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.claimed_sets not in ("procedure", "predictor"):

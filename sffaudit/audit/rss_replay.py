@@ -47,8 +47,15 @@ from sffaudit.rss.world import (
 
 NO_OBJECT_RULE = "no relevant object"
 COLUMNS = (
-    "rss_valid", "rss_dangerous", "rss_actor", "rss_lon_safe_m", "rss_lon_current_m",
-    "rss_lat_safe_m", "rss_lat_current_m", "rss_rule", "rss_accel_max_mps2",
+    "rss_valid",
+    "rss_dangerous",
+    "rss_actor",
+    "rss_lon_safe_m",
+    "rss_lon_current_m",
+    "rss_lat_safe_m",
+    "rss_lat_current_m",
+    "rss_rule",
+    "rss_accel_max_mps2",
     "rss_accel_min_mps2",
 )
 MAX_ROUTE_LANES = 13
@@ -110,24 +117,44 @@ def _frame_of_rows(cache: WorldCache, lanes: np.ndarray, routes: list[tuple[int,
 
 
 def _empty_frame(T: int) -> pd.DataFrame:
-    return pd.DataFrame({
-        "rss_valid": np.zeros(T, bool), "rss_dangerous": np.zeros(T, bool),
-        "rss_actor": np.full(T, -1, np.int64), "rss_lon_safe_m": np.full(T, np.nan),
-        "rss_lon_current_m": np.full(T, np.nan), "rss_lat_safe_m": np.full(T, np.nan),
-        "rss_lat_current_m": np.full(T, np.nan), "rss_rule": np.full(T, NO_OBJECT_RULE, object),
-        "rss_accel_max_mps2": np.full(T, np.nan), "rss_accel_min_mps2": np.full(T, np.nan),
-    })
+    return pd.DataFrame(
+        {
+            "rss_valid": np.zeros(T, bool),
+            "rss_dangerous": np.zeros(T, bool),
+            "rss_actor": np.full(T, -1, np.int64),
+            "rss_lon_safe_m": np.full(T, np.nan),
+            "rss_lon_current_m": np.full(T, np.nan),
+            "rss_lat_safe_m": np.full(T, np.nan),
+            "rss_lat_current_m": np.full(T, np.nan),
+            "rss_rule": np.full(T, NO_OBJECT_RULE, object),
+            "rss_accel_max_mps2": np.full(T, np.nan),
+            "rss_accel_min_mps2": np.full(T, np.nan),
+        }
+    )
 
 
-def _fill(out: pd.DataFrame, ok: np.ndarray, ego_dyn: RssDynamics, step: np.ndarray,
-          dangerous: np.ndarray, lon_resp: np.ndarray, fo: np.ndarray, lon_ev: np.ndarray,
-          object_id: np.ndarray, dist_m: np.ndarray) -> pd.DataFrame:
+def _fill(
+    out: pd.DataFrame,
+    ok: np.ndarray,
+    ego_dyn: RssDynamics,
+    step: np.ndarray,
+    dangerous: np.ndarray,
+    lon_resp: np.ndarray,
+    fo: np.ndarray,
+    lon_ev: np.ndarray,
+    object_id: np.ndarray,
+    dist_m: np.ndarray,
+) -> pd.DataFrame:
     """Per-step columns from the rows (R,) of relevant objects (`step` = log row)."""
     T = len(out)
     accel = float(ego_dyn.alpha_lon_accel_max)
-    cap = np.where(lon_resp == LON_BRAKE_MIN, -float(ego_dyn.alpha_lon_brake_min),
-                   np.where(lon_resp == LON_BRAKE_MIN_CORRECT,
-                            -float(ego_dyn.alpha_lon_brake_min_correct), accel))
+    cap = np.where(
+        lon_resp == LON_BRAKE_MIN,
+        -float(ego_dyn.alpha_lon_brake_min),
+        np.where(
+            lon_resp == LON_BRAKE_MIN_CORRECT, -float(ego_dyn.alpha_lon_brake_min_correct), accel
+        ),
+    )
     acc_max = np.full(T, accel)
     np.minimum.at(acc_max, step[dangerous], cap[dangerous])
     any_d = np.zeros(T, bool)
@@ -190,25 +217,53 @@ def replay_rss(
     near[:, e] = False
     near &= np.hypot(s.x - ex[:, None], s.y - ey[:, None]) <= range_m
     k, j = np.nonzero(near)
-    ego = EgoSteps(ex, ey, s.yaw[:, e], s.speed[:, e], s.length[:, e], s.width[:, e],
-                   np.maximum(lanes, 0), np.maximum(frame, 0))
-    rows = ObjectRows(k.astype(np.int64), s.ids[j], j.astype(np.int64), s.x[k, j], s.y[k, j],
-                      s.yaw[k, j], s.speed[k, j], s.length[k, j], s.width[k, j],
-                      s.lane[k, j].astype(np.int64))
+    ego = EgoSteps(
+        ex,
+        ey,
+        s.yaw[:, e],
+        s.speed[:, e],
+        s.length[:, e],
+        s.width[:, e],
+        np.maximum(lanes, 0),
+        np.maximum(frame, 0),
+    )
+    rows = ObjectRows(
+        k.astype(np.int64),
+        s.ids[j],
+        j.astype(np.int64),
+        s.x[k, j],
+        s.y[k, j],
+        s.yaw[k, j],
+        s.speed[k, j],
+        s.length[k, j],
+        s.width[k, j],
+        s.lane[k, j].astype(np.int64),
+    )
     sig = cache.signal_states(log.light_ids, log.lights) if log.lights.size else None
     cons = constellation_batch(cache, ego, rows, sig, corridor_m, range_m)
     keep = np.flatnonzero(cons.type != cs.NOT_RELEVANT)
     cons, k, j = cons.take(keep), k[keep], j[keep]
-    fo, co = verdicts(cons, dynamics_vector(ego_dyn),
-                      standing_dynamics_matrix(other_dyn, s.speed[k, j]))
+    fo, co = verdicts(
+        cons, dynamics_vector(ego_dyn), standing_dynamics_matrix(other_dyn, s.speed[k, j])
+    )
     # history: the same object's row at the previous log row (rows are sorted by k, then j)
     row_of = np.full(s.valid.shape, -1, dtype=np.int64)
     row_of[k, j] = np.arange(k.size)
     prev = np.where(k > 0, row_of[np.maximum(k - 1, 0), j], -1)
     kn.resolve_sequence(co, cons.type, cons.lon_position, cons.lat_position, prev)
     dist = np.hypot(s.x[k, j] - ex[k], s.y[k, j] - ey[k])
-    return _fill(out, ok, ego_dyn, k, co[:, kn.C_DANGER].astype(bool), co[:, kn.C_LON_RESP],
-                 fo, co[:, kn.C_LON_EV], cons.object_id, dist)
+    return _fill(
+        out,
+        ok,
+        ego_dyn,
+        k,
+        co[:, kn.C_DANGER].astype(bool),
+        co[:, kn.C_LON_RESP],
+        fo,
+        co[:, kn.C_LON_EV],
+        cons.object_id,
+        dist,
+    )
 
 
 def replay_rss_stepwise(
@@ -246,8 +301,17 @@ def replay_rss_stepwise(
         lights = None
         if log.lights.size:
             lights = TrafficLights(ids=log.light_ids, state=log.lights[k])
-        c = build_constellations(st, e, log.road_map, np.array(routes[k], np.int64), lights,
-                                 corridor_m, range_m, cache=cache, only_near=True)
+        c = build_constellations(
+            st,
+            e,
+            log.road_map,
+            np.array(routes[k], np.int64),
+            lights,
+            corridor_m,
+            range_m,
+            cache=cache,
+            only_near=True,
+        )
         c = c.take(c.type != cs.NOT_RELEVANT)
         o = c.object_index
         res = checker.check(c, k, standing_dynamics_matrix(other_dyn, st.speed[o]))
@@ -258,11 +322,33 @@ def replay_rss_stepwise(
         parts["id"].append(res.object_id)
         parts["dist"].append(np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e]))
         zero = np.zeros(res.n)
-        fos.append(np.stack([res.lon_safe_m, res.lon_current_m, zero, zero,
-                             res.lat_left_safe_m, res.lat_left_current_m,
-                             res.lat_right_safe_m, res.lat_right_current_m], axis=1))
+        fos.append(
+            np.stack(
+                [
+                    res.lon_safe_m,
+                    res.lon_current_m,
+                    zero,
+                    zero,
+                    res.lat_left_safe_m,
+                    res.lat_left_current_m,
+                    res.lat_right_safe_m,
+                    res.lat_right_current_m,
+                ],
+                axis=1,
+            )
+        )
     if not fos:
         return out
     cat = {n: np.concatenate(v) for n, v in parts.items()}
-    return _fill(out, lanes >= 0, ego_dyn, cat["step"].astype(np.int64), cat["d"], cat["resp"],
-                 np.concatenate(fos), cat["ev"], cat["id"], cat["dist"])
+    return _fill(
+        out,
+        lanes >= 0,
+        ego_dyn,
+        cat["step"].astype(np.int64),
+        cat["d"],
+        cat["resp"],
+        np.concatenate(fos),
+        cat["ev"],
+        cat["id"],
+        cat["dist"],
+    )

@@ -132,7 +132,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     lap("sff")
     steps = pd.DataFrame({"step": series.steps, "t_s": series.t_s})
     steps = pd.concat([steps, _ego_kinematics(log, ego_col)], axis=1)
-    steps = pd.concat([steps, ego_view(pairs, series, ego_id)], axis=1)
+    steps = pd.concat([steps, ego_view(pairs, series, ego_id, config.violation_tol)], axis=1)
     steps["any_max_rho"] = any_max
     if ego_col >= 0:
         ttc, ttc_actor = ego_ttc(series, ego_col, config.ttc_horizon_s)
@@ -172,7 +172,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         events,
         dt_s=log.dt_s,
         window_s=config.blame_window_s,
-        tol=0.0,
+        tol=config.violation_tol,
     )
     triggers = detect_triggers(
         series, events, pairs, log.road_map, ego_id, hard_brake_mps2=config.hard_brake_mps2

@@ -60,9 +60,12 @@ def recompute_pairs(
     return pairs, res.step_max_rho
 
 
-def ego_view(pairs: pd.DataFrame, series: StateSeries, ego_id: int) -> pd.DataFrame:
+def ego_view(
+    pairs: pd.DataFrame, series: StateSeries, ego_id: int, violation_tol: float = 1e-3
+) -> pd.DataFrame:
     """Per row of the series: the ego's max rho and the actor behind it, its force, the ego's
-    minimum constraint margin and whether it violated the constraint (margin < 0)."""
+    minimum constraint margin and whether it violated the constraint (margin < -violation_tol
+    [m^2]; the tolerance absorbs round-off of a standing actor's near-zero margins)."""
     T = series.n_steps
     out = {
         "ego_max_rho": np.zeros(T),
@@ -104,20 +107,27 @@ def ego_view(pairs: pd.DataFrame, series: StateSeries, ego_id: int) -> pd.DataFr
     out["ego_force_px"][r] = fx[best]
     out["ego_force_py"][r] = fy[best]
     np.minimum.at(out["ego_min_margin"], rows, np.nan_to_num(margin, nan=np.inf))
-    out["ego_violation"] = out["ego_min_margin"] < 0
+    out["ego_violation"] = out["ego_min_margin"] < -violation_tol
     out["ego_min_margin"][~np.isfinite(out["ego_min_margin"])] = np.nan
     return pd.DataFrame(out)
 
 
-def future_lanes(series: StateSeries, col: int, row: int, max_lanes: int = 8) -> np.ndarray:
-    """The distinct lanes actor `col` drives from `row` on, in order (its realised route)."""
+def future_lanes(
+    series: StateSeries, road_map: RoadMap, col: int, row: int, max_lanes: int = 8
+) -> np.ndarray:
+    """The lanes actor `col` drives from `row` on, in order, as far as each is a successor of
+    the one before (a lane change ends the path, as it does for the policy's route path)."""
     lanes = series.lane[row:, col][series.valid[row:, col]]
+    lanes = lanes[lanes >= 0]
     if lanes.size == 0:
         return np.zeros(0, dtype=np.int32)
     change = np.ones(lanes.size, dtype=bool)
     change[1:] = lanes[1:] != lanes[:-1]
-    seq = lanes[change]
-    return seq[seq >= 0][:max_lanes].astype(np.int32)
+    seq = lanes[change][: max_lanes + 1]
+    keep = 1
+    while keep < seq.size and seq[keep] in road_map.successors(int(seq[keep - 1])):
+        keep += 1
+    return seq[:keep].astype(np.int32)
 
 
 def policy_rho_at(
@@ -146,6 +156,11 @@ def policy_rho_at(
         react = np.full(states.n, float(params.get("other_reaction_s", config.reaction_s)))
         react[ego_row] = float(params.get("ego_reaction_s", config.reaction_s))
         brake = np.array([brake_by[int(k)] for k in states.kind])
+        if "ego_brake" in params:
+            ego_brake_by, _ = spec_tables(
+                log.meta.vehicle_specs, states.kind, brake=str(params["ego_brake"])
+            )
+            brake[ego_row] = ego_brake_by[int(states.kind[ego_row])]
         accel = float(dec.loc[int(series.steps[row]), "accel_mps2"])
         rho = ego_rho_for_accels(
             states,
@@ -156,7 +171,7 @@ def policy_rho_at(
             brake_mps2=brake,
             t0_s=float(series.t_s[row]),
             reaction_s=react,
-            ego_path=future_lanes(series, ego_col, int(row), config.path_lanes),
+            ego_path=future_lanes(series, log.road_map, ego_col, int(row), config.path_lanes),
         )
         out[i] = rho[0, j]
     return out
