@@ -1,4 +1,10 @@
-"""Batched-over-steps potentials and forces for the offline audit."""
+"""Batched-over-steps potentials and forces for the offline audit.
+
+`audit_pairs` runs the numba kernels (`nb_kernels`: row frames, per-step broad phase, exact
+pass with poses only for each pair's own slices, smooth slice selection) and torch autograd on
+the smooth potential for the pair-steps with rho > 0; `audit_pairs_reference` runs the numpy
+references of the same steps and is what tests/sff/test_fast_equivalence.py compares against.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from sffaudit.errors import ConfigError
 from sffaudit.log.roadmap import RoadMap
@@ -14,7 +21,8 @@ from sffaudit.sff.claims import check_procedure_inputs, end_time, first_slice, n
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.constraint import constraint_margin, procedure_control
 from sffaudit.sff.lanes import LaneTable, as_lane_table
-from sffaudit.sff.potential import spacetime_kernel
+from sffaudit.sff.nb_kernels import broad_phase, lane_args, pair_rho
+from sffaudit.sff.potential import spacetime_kernel_reference
 from sffaudit.sff.procedure import ProcedureRows, build_rows, poses
 from sffaudit.sff.smooth import smooth_grads
 
@@ -57,6 +65,25 @@ def audit_pairs(
     """rho for every pair of valid actors within prune_radius_m at every step (spacetime mode),
     forces and constraint margins for the pair-steps with rho > 0. Reaction time
     config.reaction_s for everyone; the log's accel/steer are each actor's control u."""
+    return _audit(series, road_map, config, brake_mps2_by_kind, wheelbase_by_kind, steps,
+                  with_force, fast=True)
+
+
+def audit_pairs_reference(
+    series: StateSeries, road_map: RoadMap | LaneTable | None, config: SffConfig, *,
+    brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
+    steps: slice | None = None, with_force: bool = True,
+) -> AuditPairs:
+    """`audit_pairs` on the numpy reference kernels (slow; for equivalence tests)."""
+    return _audit(series, road_map, config, brake_mps2_by_kind, wheelbase_by_kind, steps,
+                  with_force, fast=False)
+
+
+def _audit(
+    series: StateSeries, road_map: RoadMap | LaneTable | None, config: SffConfig,
+    brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
+    steps: slice | None, with_force: bool, fast: bool,
+) -> AuditPairs:
     if config.mode != "spacetime":
         raise ConfigError("audit_pairs supports SffConfig.mode='spacetime' only.")
     rows_t = np.arange(series.n_steps)[steps if steps is not None else slice(None)]
@@ -78,12 +105,16 @@ def audit_pairs(
         length_m=col_of("length"), width_m=col_of("width"), lane=series.lane[step_row, col],
         t0_s=series.t_s[step_row].astype(np.float64), reaction_s=react, brake_mps2=brake,
         margin_m=config.margin_m, along_lane=config.procedure == "brake-along-lane",
-        lanes=lanes, blend_m=config.blend_m,
+        lanes=lanes, blend_m=config.blend_m, fast=fast,
     )
     grid = np.full(valid.shape, -1, dtype=np.int64)
     grid[tt, nn] = np.arange(tt.shape[0])
-    ra, rb = _broad_phase(rows, grid, config)
-    rho, _ = _exact(rows, lanes, config, ra, rb)
+    if fast:
+        ra, rb = broad_phase(grid, rows.x, rows.y, rows.reach_m, config.prune_radius_m**2)
+        rho, _ = _exact(rows, lanes, config, ra, rb)
+    else:
+        ra, rb = _broad_phase_reference(rows, grid, config)
+        rho, _ = _exact_reference(rows, lanes, config, ra, rb)
     hit = rho > 0
     ra, rb, rho = ra[hit], rb[hit], rho[hit]
     ga = np.full((ra.shape[0], 4), np.nan)
@@ -91,9 +122,16 @@ def audit_pairs(
     margin_a = np.full(ra.shape[0], np.nan)
     margin_b = np.full(ra.shape[0], np.nan)
     if with_force and ra.shape[0]:
-        for lo in range(0, ra.shape[0], _FORCE_CHUNK):
-            sl = slice(lo, lo + _FORCE_CHUNK)
-            _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl])
+        # one torch thread: the tensors are small, and intra-op fan-out on a shared machine
+        # costs several times what it gains (measured 0.56 s vs 0.16 s on a town log)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            for lo in range(0, ra.shape[0], _FORCE_CHUNK):
+                sl = slice(lo, lo + _FORCE_CHUNK)
+                _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl], fast=fast)
+        finally:
+            torch.set_num_threads(threads)
         control = np.stack([col_of("accel"), col_of("steer")], 1)
         proc = procedure_control(rows, lanes, wheelbase, config.blend_m)
         state = np.stack([rows.x, rows.y, rows.yaw, rows.v], 1)
@@ -116,9 +154,23 @@ def audit_pairs(
     return AuditPairs(cols, series.steps[rows_t], step_max, int(hit.shape[0]))
 
 
-def _broad_phase(rows: ProcedureRows, grid: np.ndarray, config: SffConfig
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Row pairs (same step, i < j) within the prune radius whose reach discs overlap."""
+def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: np.ndarray,
+           rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact spacetime rho of row pairs (possibly at different steps), numba: poses only for
+    the (pair, slice) cells visited, no (rows x slices) grid."""
+    if ra.shape[0] == 0:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    dt = config.dt_claim_s
+    k0 = first_slice(rows.t0_s[ra], dt)
+    end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config)
+    count = n_slices(end, k0, dt)
+    return pair_rho(*rows.kernel_rows, *lane_args(lanes), ra, rb, k0, count, config.blend_m, dt)
+
+
+def _broad_phase_reference(rows: ProcedureRows, grid: np.ndarray, config: SffConfig
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Row pairs (same step, i < j) within the prune radius whose reach discs overlap
+    (numpy reference of `nb_kernels.broad_phase`)."""
     n = grid.shape[1]
     iu, ju = np.triu_indices(n, 1)
     out_a, out_b = [], []
@@ -138,9 +190,9 @@ def _broad_phase(rows: ProcedureRows, grid: np.ndarray, config: SffConfig
     return np.concatenate(out_a), np.concatenate(out_b)
 
 
-def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: np.ndarray,
-           rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact spacetime rho of row pairs (possibly at different steps)."""
+def _exact_reference(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig,
+                     ra: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """numpy reference of `_exact`: poses of every used row on the full slice grid."""
     if ra.shape[0] == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
     dt = config.dt_claim_s
@@ -157,6 +209,6 @@ def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: 
     kk = first_slice(t0, dt)[:, None] + np.arange(k_count)[None, :]
     tau = kk * dt - t0[:, None]
     cx, cy, cyaw = poses(rows, lanes, config.blend_m, tau, sel=uniq)
-    return spacetime_kernel(
+    return spacetime_kernel_reference(
         cx, cy, cyaw, rows.half_len[uniq], rows.half_wid[uniq], ia, ib, n_common, dt
     )

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -57,7 +58,7 @@ class LaneTable:
     def n_lanes(self) -> int:
         return int(self.n_seg.shape[0])
 
-    @property
+    @cached_property
     def max_bisect_iters(self) -> int:
         return int(np.ceil(np.log2(max(int(self.n_seg.max()), 1) + 1))) + 1
 

@@ -14,6 +14,7 @@ import shapely
 
 from sffaudit.sff.claims import Claims, end_time, n_slices
 from sffaudit.sff.config import SffConfig
+from sffaudit.sff.nb_kernels import grid_rho
 from sffaudit.sff.overlap import rect_overlap_area
 
 
@@ -48,8 +49,21 @@ def spacetime_kernel(
 
     cx, cy, cyaw: (R, K) footprint poses of R rows on a shared slice grid; hl, hw (R,) half
     sizes [m]; ia, ib (P,) row indices; n_common (P,) slices in common. Returns rho (P,)
-    [m^2 s] and the slice index of the largest overlap per pair (-1 if none).
+    [m^2 s] and the slice index of the largest overlap per pair (-1 if none). numba kernel
+    (`nb_kernels.grid_rho`); `spacetime_kernel_reference` is the numpy version it equals.
     """
+    if ia.shape[0] == 0:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    f64 = [np.ascontiguousarray(q, dtype=np.float64) for q in (cx, cy, cyaw, hl, hw)]
+    return grid_rho(*f64, np.asarray(ia, np.int64), np.asarray(ib, np.int64),
+                    np.asarray(n_common, np.int64), float(dt_claim_s))
+
+
+def spacetime_kernel_reference(
+    cx: np.ndarray, cy: np.ndarray, cyaw: np.ndarray, hl: np.ndarray, hw: np.ndarray,
+    ia: np.ndarray, ib: np.ndarray, n_common: np.ndarray, dt_claim_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """numpy reference of `spacetime_kernel` (same arguments and results)."""
     p = ia.shape[0]
     if p == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,7 @@ import numpy as np
 from sffaudit.sff import profile
 from sffaudit.sff._xp import ns, take_along, wrap_angle
 from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
+from sffaudit.sff.nb_kernels import lane_args, row_args, rows_core
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,14 +71,21 @@ class ProcedureRows:
     def half_diag_m(self) -> np.ndarray:
         return np.hypot(self.half_len, self.half_wid)
 
+    @cached_property
+    def kernel_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row matrix (M, 14), path_lanes, path_off) for the numba kernels, built once."""
+        return row_args(self)
+
 
 def build_rows(
     *, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: np.ndarray,
     length_m: np.ndarray, width_m: np.ndarray, lane: np.ndarray, t0_s: np.ndarray,
     reaction_s: np.ndarray, brake_mps2: np.ndarray, margin_m: float, along_lane: bool,
     lanes: LaneTable | None, blend_m: float, paths: Mapping[int, np.ndarray] | None = None,
+    fast: bool = True,
 ) -> ProcedureRows:
-    """Frames and profiles for M rows; `paths` maps a row index to a lane sequence."""
+    """Frames and profiles for M rows; `paths` maps a row index to a lane sequence. fast: the
+    numba core (`nb_kernels.rows_core`); False runs the numpy reference it must equal."""
     m = x.shape[0]
     v = np.maximum(v, 0.0)
     lane = np.asarray(lane, dtype=np.int64).copy()
@@ -97,11 +106,31 @@ def build_rows(
         for row, seq in (paths or {}).items():
             if along[row]:
                 path_lanes[row] = _route_path(lanes, int(lane[row]), np.asarray(seq), n_path)
+    else:
+        lane = np.zeros(m, dtype=np.int64)
+    half_len = 0.5 * length_m + margin_m
+    half_wid = 0.5 * width_m + margin_m
+    if fast:
+        lt = lane_args(lanes)
+        t_tab = lanes.T if lanes is not None else lt[3]
+        lens = lanes.length_m if lanes is not None else np.ones(1)
+        n_iter = lanes.max_bisect_iters if lanes is not None else 1
+        s0, d0, e0, path_off, stop_elapsed, reach = rows_core(
+            *(np.ascontiguousarray(q, dtype=np.float64) for q in (x, y, yaw, v, a)), lane, along,
+            path_lanes, *(np.ascontiguousarray(q, dtype=np.float64) for q in (
+                reaction_s, brake_mps2, half_len, half_wid)),
+            lt[0], lt[1], lt[2], lt[3], t_tab, lt[4], lt[5], lens, n_iter, lanes is not None,
+        )
+        return ProcedureRows(
+            x=x, y=y, yaw=yaw, v=v, a=a, reaction_s=reaction_s, brake_mps2=brake_mps2,
+            half_len=half_len, half_wid=half_wid, t0_s=t0_s, along=along, lane=lane,
+            path_lanes=path_lanes, path_off=path_off, s0=s0, d0=d0, e0=e0,
+            stop_t_s=t0_s + stop_elapsed, reach_m=reach,
+        )
+    if np.any(along):
         s0, d0, h0 = to_frame(lanes, None, lane, x, y)
         e0 = wrap_angle(np, yaw - h0)
         s0, d0, e0 = (np.where(along, q, 0.0) for q in (s0, d0, e0))
-    else:
-        lane = np.zeros(m, dtype=np.int64)
     if lanes is not None:
         lens = np.where(path_lanes >= 0, lanes.length_m[np.maximum(path_lanes, 0)], np.inf)
     else:
@@ -109,8 +138,6 @@ def build_rows(
     path_off = np.concatenate([np.zeros((m, 1)), np.cumsum(lens, axis=1)], axis=1)
     stop_elapsed = profile.stop_time(v, a, reaction_s, brake_mps2)
     sigma_stop = profile.distance(v, a, reaction_s, brake_mps2, stop_elapsed)
-    half_len = 0.5 * length_m + margin_m
-    half_wid = 0.5 * width_m + margin_m
     reach = sigma_stop + 2.0 * np.abs(d0) + np.hypot(half_len, half_wid)
     return ProcedureRows(
         x=x, y=y, yaw=yaw, v=v, a=a, reaction_s=reaction_s, brake_mps2=brake_mps2,

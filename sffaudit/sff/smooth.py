@@ -13,7 +13,10 @@ the integral by tensor Gauss-Legendre quadrature (quad_nodes^2 points) over A's 
 to the bounding box of B's support in A's frame. Slice weights w_k = dt for t_k <= end and, for
 the one slice after the end, dt * (end + dt - t_k) / dt, so rho_eps is continuous in the stop
 time (hence in v) too; the exact potential has no such ramp slice. Gradients come from
-autograd through the whole claim construction (frame inverse, closed-form profile, lane frame).
+autograd through the whole claim construction (frame inverse, closed-form profile, lane frame);
+the soft step S is one autograd node with its closed-form derivative (`_SoftStep`). The
+(pair, slice) cells that contribute are picked without gradients by a numba kernel
+(`nb_kernels.smooth_hits`; `fast=False` uses the numpy reference).
 """
 
 from __future__ import annotations
@@ -25,21 +28,49 @@ from sffaudit.sff import profile
 from sffaudit.sff.claims import first_slice
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.lanes import LaneTable
+from sffaudit.sff.nb_kernels import lane_args, smooth_hits
 from sffaudit.sff.overlap import rect_overlap_area
 from sffaudit.sff.procedure import ProcedureRows, lane_frame, poses
 
 
+class _SoftStep(torch.autograd.Function):
+    """S(z / eps + 1/2), S the clamped smootherstep, with its closed-form derivative
+    S'(t) = 30 t^2 (1 - t)^2 / eps: one graph node instead of eight elementwise ones on the
+    (Q, n, n) quadrature tensors (the backward pass dominated the force's cost)."""
+
+    @staticmethod
+    def forward(ctx: torch.autograd.function.FunctionCtx, z: torch.Tensor, eps: float
+                ) -> torch.Tensor:
+        t = torch.clamp(z / eps + 0.5, 0.0, 1.0)
+        ctx.save_for_backward(t)
+        ctx.eps = eps
+        return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+
+    @staticmethod
+    def backward(ctx: torch.autograd.function.FunctionCtx, grad: torch.Tensor
+                 ) -> tuple[torch.Tensor, None]:
+        (t,) = ctx.saved_tensors
+        u = t * (1.0 - t)
+        return grad * (30.0 / ctx.eps) * u * u, None
+
+
 def _soft_step(z: torch.Tensor, eps: float) -> torch.Tensor:
+    return _SoftStep.apply(z, eps)
+
+
+def _soft_step_reference(z: torch.Tensor, eps: float) -> torch.Tensor:
+    """`_soft_step` by plain autograd (for tests)."""
     t = torch.clamp(z / eps + 0.5, 0.0, 1.0)
     return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
 
 
 def smooth_pair_potential(
     rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray, xa: torch.Tensor, xb: torch.Tensor,
+    ib: np.ndarray, xa: torch.Tensor, xb: torch.Tensor, fast: bool = True,
 ) -> torch.Tensor:
     """rho_eps (P,) [m^2 s] for row pairs (ia, ib) as a differentiable function of the states
-    xa, xb (P, 4) = (px, py, yaw, v) (float64 tensors). Rows of a pair share t0_s."""
+    xa, xb (P, 4) = (px, py, yaw, v) (float64 tensors). Rows of a pair share t0_s. fast: pick
+    the contributing slices with the numba kernel (`nb_kernels.smooth_hits`), else numpy."""
     p = ia.shape[0]
     if p == 0:
         return torch.zeros(0, dtype=torch.float64)
@@ -67,23 +98,12 @@ def smooth_pair_potential(
     tau = t_k - t0[:, None]
     weight = dt * torch.clamp((end[:, None] - t_k) / dt + 1.0, 0.0, 1.0)
     # slice-pairs whose grown supports overlap, found without gradients
-    grow = 0.5 * eps
-    with torch.no_grad():
-        live = (weight > 0).numpy()
-        pp, qq = np.nonzero(live)
-        tau_np = tau.numpy()
-        ax, ay, ayaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ia[pp])
-        bx, by, byaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ib[pp])
-        hla, hwa = rows.half_len[ia[pp]] + grow, rows.half_wid[ia[pp]] + grow
-        hlb, hwb = rows.half_len[ib[pp]] + grow, rows.half_wid[ib[pp]] + grow
-        ax, ay, ayaw, bx, by, byaw = (q[:, 0] for q in (ax, ay, ayaw, bx, by, byaw))
-        near = (ax - bx) ** 2 + (ay - by) ** 2 < (np.hypot(hla, hwa) + np.hypot(hlb, hwb)) ** 2
-        pp, qq = pp[near], qq[near]
-        hit = rect_overlap_area(
-            ax[near], ay[near], ayaw[near], hla[near], hwa[near],
-            bx[near], by[near], byaw[near], hlb[near], hwb[near],
-        ) > 0
-        pp, qq = pp[hit], qq[hit]
+    if fast:
+        hit = smooth_hits(*rows.kernel_rows, *lane_args(lanes), ia, ib, tau.numpy(),
+                          (weight > 0).numpy(), 0.5 * eps, config.blend_m)
+        pp, qq = np.nonzero(hit)
+    else:
+        pp, qq = _hits_reference(rows, lanes, config, ia, ib, tau, weight)
     if pp.shape[0] == 0:
         return (xa.sum() + xb.sum()) * 0.0 + torch.zeros(p, dtype=torch.float64)
     tabs = lanes.torch_tables() if lanes is not None else None
@@ -103,6 +123,31 @@ def smooth_pair_potential(
     pp_t, qq_t = torch.as_tensor(pp), torch.as_tensor(qq)
     contrib = area * weight[pp_t, qq_t]
     return torch.zeros(p, dtype=torch.float64).index_add(0, pp_t, contrib)
+
+
+def _hits_reference(
+    rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
+    ib: np.ndarray, tau: torch.Tensor, weight: torch.Tensor,
+) -> tuple[np.ndarray, np.ndarray]:
+    """numpy reference of `nb_kernels.smooth_hits`: the (pair, slice) cells with weight > 0
+    where the eps/2-grown footprints overlap with positive area, as index arrays."""
+    grow = 0.5 * config.eps_m
+    with torch.no_grad():
+        live = (weight > 0).numpy()
+        pp, qq = np.nonzero(live)
+        tau_np = tau.numpy()
+        ax, ay, ayaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ia[pp])
+        bx, by, byaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ib[pp])
+        hla, hwa = rows.half_len[ia[pp]] + grow, rows.half_wid[ia[pp]] + grow
+        hlb, hwb = rows.half_len[ib[pp]] + grow, rows.half_wid[ib[pp]] + grow
+        ax, ay, ayaw, bx, by, byaw = (q[:, 0] for q in (ax, ay, ayaw, bx, by, byaw))
+        near = (ax - bx) ** 2 + (ay - by) ** 2 < (np.hypot(hla, hwa) + np.hypot(hlb, hwb)) ** 2
+        pp, qq = pp[near], qq[near]
+        hit = rect_overlap_area(
+            ax[near], ay[near], ayaw[near], hla[near], hwa[near],
+            bx[near], by[near], byaw[near], hlb[near], hwb[near],
+        ) > 0
+    return pp[hit], qq[hit]
 
 
 def _smooth_overlap(
@@ -145,7 +190,7 @@ def _smooth_overlap(
 
 def smooth_grads(
     rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray,
+    ib: np.ndarray, fast: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rho_eps (P,), d rho_eps / d x_A (P, 4), d rho_eps / d x_B (P, 4), x = (px, py, yaw, v)."""
     def state(sel: np.ndarray) -> torch.Tensor:
@@ -153,7 +198,7 @@ def smooth_grads(
         return torch.tensor(x, dtype=torch.float64, requires_grad=True)
 
     xa, xb = state(ia), state(ib)
-    rho = smooth_pair_potential(rows, lanes, config, ia, ib, xa, xb)
+    rho = smooth_pair_potential(rows, lanes, config, ia, ib, xa, xb, fast=fast)
     if ia.shape[0] == 0:
         return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4))
     ga, gb = torch.autograd.grad(rho.sum(), (xa, xb), allow_unused=True)
