@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from sffaudit.errors import SffauditError
+from sffaudit.progress import progress_bar
 
 app = typer.Typer(
     add_completion=False,
@@ -24,35 +25,6 @@ app.add_typer(import_app, name="import")
 
 POLICIES = ("none", "autopilot", "rss", "sff")
 LEVELS = ("no", "low", "intermediate", "high")
-
-
-def _progress(description: str):
-    """A rich progress bar with ETA; returns (context manager, update(done, total))."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    bar = Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("eta"),
-        TimeRemainingColumn(),
-        transient=True,
-        disable=not sys.stderr.isatty(),
-    )
-    task = bar.add_task(description, total=None)
-
-    def update(done: int, total: int) -> None:
-        bar.update(task, completed=done, total=total)
-
-    return bar, update
 
 
 @app.command()
@@ -84,8 +56,7 @@ def record(
         params["claimed_sets"] = claimed_sets
         if predictor is not None:
             params["predictor_path"] = str(predictor)
-    bar, update = _progress(f"record {policy}/{aggression} seed {seed}")
-    with bar:
+    with progress_bar(None, f"record {policy}/{aggression} seed {seed}") as update:
         summary = record_run(
             out,
             policy=policy,
@@ -279,8 +250,7 @@ def demo(
     from sffaudit.report import write_report
 
     log_path = Path("recordings") / f"demo_{policy}_{aggression}_{seed}.mcap"
-    bar, update = _progress(f"record {policy}/{aggression} seed {seed}")
-    with bar:
+    with progress_bar(None, f"record {policy}/{aggression} seed {seed}") as update:
         summary = record_run(
             log_path,
             policy=policy,

@@ -181,7 +181,7 @@ def run_table(
     echo: Callable[[str], None] = print,
 ) -> str:
     """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
-    from sffaudit.bench.progress import progress_bar
+    from sffaudit.progress import progress_bar
     from sffaudit.report.bench_table import PAPER_TABLE, write_bench_table
 
     policies = list(policies)
