@@ -66,16 +66,53 @@ def policy_cost_us(
     return spent / steps * 1e6
 
 
+def recording_steps_per_second(path: Path, steps: int = 5000, seed: int = 0) -> float:
+    """World steps/s with every step written to MCAP (states, lights, events), timing only the
+    loop: the ego holds still (no policy cost) and the world keeps stepping after a collision."""
+    from sffaudit.log import SCHEMA_VERSION, Decision, RunMeta
+    from sffaudit.log.writer import RunWriter
+    from sffaudit.record import scenario_config
+    from simulator.world import World
+
+    config = scenario_config("intermediate")
+    world = World(config)
+    obs = world.reset(seed)
+    meta = RunMeta(
+        SCHEMA_VERSION,
+        "bench",
+        seed,
+        config.dt_s,
+        steps,
+        "hold",
+        {},
+        config.to_dict(),
+        0,
+        config.vehicle_specs(),
+        {},
+        "bench",
+    )
+    with RunWriter(path, meta, world.road_map, force=True) as writer:
+        events: list = []
+        t0 = time.perf_counter()
+        for k in range(steps):
+            writer.write_step(
+                k, obs.t_s, obs.states, obs.lights, Decision(k, "hold", 0.0, 0.0, 0.0, 0.0), events
+            )
+            res = world.step(0.0, 0.0)
+            obs, events = res.observation, list(res.events)
+        wall = time.perf_counter() - t0
+    return steps / wall
+
+
 def run_speed_bench(
     steps: int = 2000, out_path: Path | None = None, echo: Callable[[str], None] = print
 ) -> str:
     """Run every measurement, return (and write to `out_path`) a Markdown table."""
-    from simulator.bench import world_steps_per_second
-
     from sffaudit.audit import AuditConfig, audit
     from sffaudit.log import read
     from sffaudit.record import record_run
     from sffaudit.report import write_report
+    from simulator.bench import world_steps_per_second
 
     rows: list[tuple[str, str, str]] = []
 
@@ -85,17 +122,14 @@ def run_speed_bench(
 
     echo("measuring our world ...")
     world_sps = world_steps_per_second(n_steps=steps, seed=0)
-    add("world step, 51 vehicles", f"{world_sps:,.0f} steps/s", "no recording, ego policy none")
+    add("world step, 51 vehicles", f"{world_sps:,.0f} steps/s", "no recording")
     with tempfile.TemporaryDirectory() as tmp:
         log_path = Path(tmp) / "bench.mcap"
-        summary = record_run(
-            log_path, policy="none", aggression="intermediate", seed=0, steps=5000, force=True
-        )
-        rec_sps = summary.steps_per_s
+        rec_sps = recording_steps_per_second(log_path, 5000)
         add(
             "world + recording (MCAP, zstd)",
             f"{rec_sps:,.0f} steps/s",
-            f"{summary.steps} steps, {log_path.stat().st_size / 1e6:.1f} MB",
+            f"5000 steps, {log_path.stat().st_size / 1e6:.1f} MB, ego holding still",
         )
         auto = record_run(
             Path(tmp) / "auto.mcap",
@@ -104,6 +138,11 @@ def run_speed_bench(
             seed=0,
             steps=5000,
             force=True,
+        )
+        add(
+            "world + autopilot ego + recording",
+            f"{auto.steps_per_s:,.0f} steps/s",
+            f"{auto.steps} steps",
         )
         t0 = time.perf_counter()
         run_log = read(auto.path)
