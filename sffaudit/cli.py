@@ -182,15 +182,16 @@ def train_predictor(
     out: Annotated[Path, typer.Option("-o", "--out", help="Checkpoint path (.pt).")] = Path(
         "predictor.pt"
     ),
-    epochs: Annotated[int, typer.Option(help="Training epochs.")] = 8,
+    epochs: Annotated[int, typer.Option(help="Training epochs.")] = 4,
     seed: Annotated[int, typer.Option(help="Training seed.")] = 0,
     max_minutes: Annotated[float, typer.Option(help="Stop training after this long.")] = 9.0,
 ) -> None:
     """Train the learned claimed-set predictor from recordings."""
     from sffaudit.predictor.train import train_from_recordings
 
+    # Sorted, so the same set of files trains the same weights whatever the shell's order.
     result = train_from_recordings(
-        recordings, out, epochs=epochs, seed=seed, max_minutes=max_minutes
+        sorted(recordings), out, epochs=epochs, seed=seed, max_minutes=max_minutes
     )
     typer.echo(json.dumps(result, indent=2, default=str))
 

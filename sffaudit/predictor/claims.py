@@ -12,15 +12,20 @@ After the predicted horizon the last pose is held as long as SFF's tail claims a
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 
+from sffaudit.errors import ConfigError
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorStates
+from sffaudit.predictor.checkpoint import load_checkpoint
 from sffaudit.predictor.features import KindTable, state_features
 from sffaudit.predictor.model import ClaimPredictor, headings, rollout
+from sffaudit.predictor.modes import infer, mode_slices, own_slice_count, pair_common_slices
 from sffaudit.predictor.raster import (
     RasterConfig,
     StaticLayers,
@@ -29,7 +34,9 @@ from sffaudit.predictor.raster import (
 )
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
-from sffaudit.sff.procedure import build_rows
+from sffaudit.sff.lanes import LaneTable
+from sffaudit.sff.potential import spacetime_kernel
+from sffaudit.sff.procedure import build_rows, poses
 
 STOPPED_MPS = 0.2
 
@@ -158,3 +165,130 @@ def predictor_claims(
         ids=rows_states.id, rows=rows, k0=k0, t0_s=float(t0_s), config=config, lanes=None,
     )
     return ModeClaims(claims=claims, actor_row=actor_row, mode=mode, prob=probs.reshape(-1))
+
+
+def predictor_rho_for_accels(
+    states: ActorStates, lanes: LaneTable | None, config: SffConfig, *, ego_row: int,
+    accels_mps2: np.ndarray, brake_mps2: np.ndarray, t0_s: float,
+    reaction_s: np.ndarray | float | None = None, ego_path: np.ndarray | None = None,
+    model: ClaimPredictor, static: StaticLayers, road_map: RoadMap,
+    kinds: KindTable | None = None, lights: np.ndarray | None = None,
+    light_ids: np.ndarray | None = None,
+    combine: str = "max",
+) -> np.ndarray:
+    """`sffaudit.sff.ego_rho_for_accels` with the OTHER actors' claims from the predictor.
+
+    rho (C, N) [m^2 s] between the ego's braking procedure holding candidate acceleration
+    accels_mps2[c] during its reaction time (along `lanes` and `ego_path` for brake-along-lane,
+    as in `ego_rho_for_accels`) and each actor's predicted modes within prune_radius_m,
+    combined over the modes by `combine`: "max" (largest mode overlap) or "expected"
+    (probability-weighted sum). 0 for the ego's column and actors out of reach. brake_mps2 (N,)
+    [m/s^2] (only the ego's entry is used); reaction_s (N,) or scalar [s]; static: the
+    checkpoint's `StaticLayers` of `road_map` (built once); kinds: per-kind table (brakes are
+    not used here; wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,).
+    One raster + CNN pass over the nearby actors (a few ms for 10-20 of them)."""
+    acc = np.asarray(accels_mps2, dtype=np.float64).reshape(-1)
+    n, c = states.n, acc.shape[0]
+    out = np.zeros((c, n))
+    dx, dy = states.x - states.x[ego_row], states.y - states.y[ego_row]
+    near = np.flatnonzero(dx * dx + dy * dy <= config.prune_radius_m**2)
+    near = near[near != ego_row]
+    if near.shape[0] == 0 or c == 0:
+        return out
+    kinds = kinds or KindTable.from_specs(None)
+    mcfg = model.config
+    m_modes, h = mcfg.n_modes, mcfg.horizon
+    react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
+                                       dtype=np.float64), (n,))
+    # the ego's procedure rows, one per candidate
+    e = np.full(c, ego_row)
+    along = config.procedure == "brake-along-lane" and lanes is not None
+    ego = build_rows(
+        x=states.x[e], y=states.y[e], yaw=states.yaw[e], v=states.speed[e], a=acc,
+        length_m=states.length[e], width_m=states.width[e], lane=states.lane[e],
+        t0_s=np.full(c, float(t0_s)), reaction_s=react[e].astype(np.float64),
+        brake_mps2=np.asarray(brake_mps2, dtype=np.float64)[e], margin_m=config.margin_m,
+        along_lane=along, lanes=lanes if along else None, blend_m=config.blend_m,
+        paths={i: ego_path for i in range(c)} if (ego_path is not None and along) else None,
+    )
+    # the others' modes
+    crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
+    feats = state_features(
+        states.kind[near], states.speed[near], states.accel[near], states.steer[near],
+        states.length[near], states.width[near], states.lane[near], states.flags[near],
+        road_map, kinds,
+    )
+    accel, prob = infer(model, crops, feats)
+    rep = np.repeat(near, m_modes)
+    hl = 0.5 * states.length[rep] + config.margin_m
+    hw = 0.5 * states.width[rep] + config.margin_m
+    t0 = np.full(rep.shape[0], float(t0_s))
+    k_pred = own_slice_count(config, h, mcfg.label_dt_s)
+    pred = mode_slices(states.x[rep], states.y[rep], states.yaw[rep], states.speed[rep],
+                       accel.reshape(-1, h, 2), t0, np.hypot(hl, hw), mcfg.label_dt_s, config,
+                       k_pred)
+    # candidate (ego c, mode row r) pairs whose reach discs overlap
+    r_count = rep.shape[0]
+    ic = np.repeat(np.arange(c), r_count)
+    ir = np.tile(np.arange(r_count), c)
+    d2 = (states.x[rep][ir] - states.x[ego_row]) ** 2 + (states.y[rep][ir]
+                                                        - states.y[ego_row]) ** 2
+    ok = d2 < (pred.reach_m[ir] + ego.reach_m[ic]) ** 2
+    ic, ir = ic[ok], ir[ok]
+    if ic.shape[0] == 0:
+        return out
+    dt = config.dt_claim_s
+    k0 = int(first_slice(t0_s, dt))
+    n_common = pair_common_slices(ego.stop_t_s[ic], pred.stop_t_s[ir], t0[ir], config)
+    k_count = int(max(n_common.max(), 1))
+    if k_count > k_pred:  # the ego's procedure outlasts the predicted horizon: hold further
+        pred = mode_slices(states.x[rep], states.y[rep], states.yaw[rep], states.speed[rep],
+                           accel.reshape(-1, h, 2), t0, np.hypot(hl, hw), mcfg.label_dt_s,
+                           config, k_count)
+    tau = np.broadcast_to((k0 + np.arange(k_count)) * dt - float(t0_s), (c, k_count))
+    ecx, ecy, ecyaw = poses(ego, lanes if along else None, config.blend_m, tau)
+    cx = np.concatenate([ecx, pred.cx[:, :k_count]])
+    cy = np.concatenate([ecy, pred.cy[:, :k_count]])
+    cyaw = np.concatenate([ecyaw, pred.cyaw[:, :k_count]])
+    rho, _ = spacetime_kernel(cx, cy, cyaw, np.concatenate([ego.half_len, hl]),
+                              np.concatenate([ego.half_wid, hw]), ic, c + ir, n_common, dt)
+    col = rep[ir]
+    if combine == "max":
+        np.maximum.at(out, (ic, col), rho)
+    elif combine == "expected":
+        np.add.at(out, (ic, col), prob.reshape(-1)[ir] * rho)
+    else:
+        raise ConfigError(f"combine is {combine!r}; use 'max' or 'expected'.")
+    return out
+
+
+class PredictorClaims:
+    """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
+
+    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None)` loads the checkpoint
+    (weights only) and draws the map's raster layers once; `rho_for_accels` has the signature
+    of `sffaudit.sff.ego_rho_for_accels` (plus optional lights) and returns (C, N) rho."""
+
+    __slots__ = ("kinds", "model", "road_map", "static")
+
+    def __init__(self, checkpoint_path: str, road_map: RoadMap,
+                 vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+        self.model, raster, _ = load_checkpoint(checkpoint_path)
+        self.road_map = road_map
+        self.static = build_static_layers(road_map, raster)
+        self.kinds = KindTable.from_specs(vehicle_specs)
+
+    def rho_for_accels(
+        self, states: ActorStates, lanes: LaneTable | None, config: SffConfig, *,
+        ego_row: int, accels_mps2: np.ndarray, brake_mps2: np.ndarray, t0_s: float,
+        reaction_s: np.ndarray | float | None = None, ego_path: np.ndarray | None = None,
+        lights: np.ndarray | None = None, light_ids: np.ndarray | None = None,
+        combine: str = "max",
+    ) -> np.ndarray:
+        """(C, N) rho [m^2 s]; see `predictor_rho_for_accels`."""
+        return predictor_rho_for_accels(
+            states, lanes, config, ego_row=ego_row, accels_mps2=accels_mps2,
+            brake_mps2=brake_mps2, t0_s=t0_s, reaction_s=reaction_s, ego_path=ego_path,
+            model=self.model, static=self.static, road_map=self.road_map, kinds=self.kinds,
+            lights=lights, light_ids=light_ids, combine=combine,
+        )

@@ -144,10 +144,10 @@ def improvement_over(df: pd.DataFrame, baseline: str = "cv", metric: str = "minA
 
 
 def format_table(df: pd.DataFrame, horizons_s: Sequence[float] = HORIZONS_S) -> str:
-    """A Markdown table of minADE / minFDE / wADE per horizon [m]."""
+    """A Markdown table of minADE / minFDE / wADE / wFDE per horizon [m]."""
     cols = ["aggression", "method", "samples"]
     for h_s in horizons_s:
-        cols += [f"minADE_{h_s:g}s", f"minFDE_{h_s:g}s", f"wADE_{h_s:g}s"]
+        cols += [f"minADE_{h_s:g}s", f"minFDE_{h_s:g}s", f"wADE_{h_s:g}s", f"wFDE_{h_s:g}s"]
     cols = [c for c in cols if c in df.columns]
     head = "| " + " | ".join(cols) + " |"
     sep = "|" + "---|" * len(cols)

@@ -107,6 +107,12 @@ class StaticLayers:
     stop_width_m: np.ndarray
     stop_signal: np.ndarray
     config: RasterConfig
+    planes: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        # the four layers as contiguous planes (4, Hw*Ww + 1), gathered by every render call
+        if self.planes is None:
+            object.__setattr__(self, "planes", np.ascontiguousarray(self.table.T))
 
     def layer(self, index: int) -> np.ndarray:
         """(rows, cols) view of one static layer, row = y, column = x."""
@@ -274,7 +280,7 @@ def render(
     # pixel-centre offsets in cells (H*W,), row i = y, column j = x
     LX = np.tile(lx * inv, size).astype(np.float32)
     LY = np.repeat(ly * inv, size).astype(np.float32)
-    layers = [np.ascontiguousarray(static.table[:, k]) for k in range(4)]
+    layers = static.planes
     hw = (size, size)
     for a in range(0, b_total, chunk):
         pz = pose[a : a + chunk]

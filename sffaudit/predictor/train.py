@@ -18,13 +18,24 @@ from sffaudit.predictor.checkpoint import save_checkpoint
 from sffaudit.predictor.dataset import DatasetConfig, PredictorDataset, build_dataset
 from sffaudit.predictor.features import N_FEATURES
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig, predictor_loss
+from sffaudit.predictor.raster import RasterConfig
+
+# The shipped checkpoint's shape (also what `sffaudit train-predictor` trains): a 32 x 32 crop
+# of 1 m pixels (24 m ahead, 16 m to each side) and a narrow CNN, cheap enough to train in
+# minutes on one thread and to run on every actor of a 5000-step log in the audit.
+DEFAULT_DATASET = DatasetConfig(
+    raster=RasterConfig(size_px=32, res_m=1.0, origin_col_px=8), step_stride=20, horizon=15,
+    label_dt_s=0.2,
+)
+DEFAULT_MODEL: dict[str, Any] = {"conv_width": 8, "hidden": 128}
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """epochs over the dataset, batch_size samples, Adam lr with cosine decay, weight_decay,
     seed for init and shuffling, max_minutes wall-time budget (training stops at the first
-    batch past it), threads for torch (capped at the machine's cores)."""
+    batch past it), threads for torch (capped at the machine's cores; 1 by default: on a
+    shared 2-core machine one thread trained 4-10x faster than two, which spin-wait)."""
 
     epochs: int = 8
     batch_size: int = 256
@@ -32,7 +43,7 @@ class TrainConfig:
     weight_decay: float = 1e-5
     seed: int = 0
     max_minutes: float = 10.0
-    threads: int = 2
+    threads: int = 1
     class_weight: float = 0.5
 
     def __post_init__(self) -> None:
@@ -128,21 +139,25 @@ def train_from_recordings(
     paths: Sequence[str | Path],
     out_path: str | Path,
     *,
-    epochs: int = 8,
+    epochs: int = 4,
     seed: int = 0,
-    max_minutes: float = 10.0,
+    max_minutes: float = 9.0,
     dataset_config: DatasetConfig | None = None,
     progress: bool = True,
+    model_overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Build a dataset from MCAP recordings (or RunLogs), train, and write `out_path` (.pt)
-    plus its `.json`. Returns a summary: samples, epochs run, final loss terms, seconds,
+    plus its `.json`; `model_overrides`: ModelConfig fields (default DEFAULT_MODEL).
+    Returns a summary: samples, epochs run, final loss terms, seconds,
     dataset build rate [samples/s], and the checkpoint path."""
-    dcfg = dataset_config or DatasetConfig()
+    dcfg = dataset_config or DEFAULT_DATASET
     t0 = time.monotonic()
     dataset = build_dataset(list(paths), dcfg, seed=seed)
     t_data = time.monotonic() - t0
     tcfg = TrainConfig(epochs=epochs, seed=seed, max_minutes=max_minutes)
-    model, history = train(dataset, config=tcfg, progress=progress)
+    mcfg = model_config_for(dataset, **(DEFAULT_MODEL if model_overrides is None
+                                        else model_overrides))
+    model, history = train(dataset, mcfg, config=tcfg, progress=progress)
     t_train = time.monotonic() - t0 - t_data
     summary: dict[str, Any] = {
         "samples": len(dataset),
@@ -152,7 +167,8 @@ def train_from_recordings(
         "dataset_seconds": t_data,
         "dataset_samples_per_s": len(dataset) / max(t_data, 1e-9),
         "train_seconds": t_train,
-        "recordings": [str(p) for p in paths],
+        "recordings": [Path(p).name if isinstance(p, (str, Path)) else "<RunLog>"
+                       for p in paths],
         "train_config": asdict(tcfg),
         "dataset_config": {"step_stride": dcfg.step_stride, "horizon": dcfg.horizon,
                            "label_dt_s": dcfg.label_dt_s, "keep_fraction": dcfg.keep_fraction},

@@ -1,12 +1,17 @@
 """Claims from the predictor: world rollouts and SFF's Claims shape."""
 
 import numpy as np
+import pytest
 from predictor_synth import HALF_LANE_M, cross_map
 
 from sffaudit.log.types import ActorStates
-from sffaudit.predictor.claims import predict_trajectories, predictor_claims
+from sffaudit.predictor.claims import (
+    predict_trajectories,
+    predictor_claims,
+    predictor_rho_for_accels,
+)
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig
-from sffaudit.predictor.raster import RasterConfig
+from sffaudit.predictor.raster import RasterConfig, build_static_layers
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.potential import candidate_pairs, potential
 
@@ -47,3 +52,107 @@ def test_predictor_claims_feed_sff_potential():
     between = {tuple(sorted(mc.actor_row[p])) for p, r in zip(cross, rho, strict=True) if r > 0}
     # 0 drives into 1 within 2 s at constant velocity; 2 is far away and heading off
     assert (0, 1) in between and not any(2 in p for p in between)
+
+
+def _random_model(seed=0):
+    import torch
+
+    torch.manual_seed(seed)
+    model = ClaimPredictor(ModelConfig(raster_px=32, conv_width=4, hidden=32))
+    torch.nn.init.normal_(model.accel_head.weight, std=0.02)
+    torch.nn.init.normal_(model.logit_head.weight, std=0.5)
+    return model.eval()
+
+
+def _merged_claims(ego_claims, mode_claims, cfg):
+    """One Claims object holding the ego's procedure rows and the predictor's mode rows on a
+    common slice grid (the shorter one held at its last slice)."""
+    import dataclasses
+
+    a, b = ego_claims, mode_claims.claims
+    assert a.k0 == b.k0
+    k = max(a.t_s.shape[0], b.t_s.shape[0])
+
+    def pad(arr):
+        return np.concatenate([arr, np.repeat(arr[:, -1:], k - arr.shape[1], 1)], 1)
+
+    cat = np.concatenate
+    return dataclasses.replace(
+        b, t_s=(a.k0 + np.arange(k)) * cfg.dt_claim_s, center=cat([pad(a.center), pad(b.center)]),
+        yaw=cat([pad(a.yaw), pad(b.yaw)]), half_len=cat([a.half_len, b.half_len]),
+        half_wid=cat([a.half_wid, b.half_wid]), stop_t_s=cat([a.stop_t_s, b.stop_t_s]),
+        end_t_s=cat([a.end_t_s, b.end_t_s]), reach_m=cat([a.reach_m, b.reach_m]),
+        aabb=cat([a.aabb, b.aabb]), ids=cat([a.ids, b.ids]),
+    )
+
+
+def _drop_actor(mc, row):
+    """ModeClaims without actor `row`'s mode rows (crops were drawn with every actor)."""
+    import dataclasses
+
+    from sffaudit.predictor.claims import ModeClaims
+
+    keep = np.flatnonzero(mc.actor_row != row)
+    c = mc.claims
+    claims = dataclasses.replace(
+        c, center=c.center[keep], yaw=c.yaw[keep], half_len=c.half_len[keep],
+        half_wid=c.half_wid[keep], stop_t_s=c.stop_t_s[keep], end_t_s=c.end_t_s[keep],
+        reach_m=c.reach_m[keep], aabb=c.aabb[keep], ids=c.ids[keep],
+    )
+    return ModeClaims(claims=claims, actor_row=mc.actor_row[keep], mode=mc.mode[keep],
+                      prob=mc.prob[keep])
+
+
+def _busy_states():
+    # ego (row 0) eastbound; a car ahead, one oncoming, one crossing northbound, one far away
+    n = 5
+    return ActorStates.from_arrays(
+        id=np.arange(n), kind=np.zeros(n), x=[-30.0, -21.0, -5.0, 1.75, 80.0],
+        y=[-HALF_LANE_M, -HALF_LANE_M, HALF_LANE_M, -20.0, HALF_LANE_M],
+        yaw=[0.0, 0.0, np.pi, np.pi / 2, np.pi], speed=[9.0, 4.0, 8.0, 7.0, 5.0],
+        accel=[0.0, -1.0, 0.5, 0.0, 0.0], steer=np.zeros(n), length=np.full(n, 4.5),
+        width=np.full(n, 1.9), lane=[0, 0, 1, 2, 1], flags=np.zeros(n),
+    )
+
+
+@pytest.mark.parametrize("procedure", ["brake-straight", "brake-along-lane"])
+@pytest.mark.parametrize("combine", ["max", "expected"])
+def test_fast_path_equals_sff_potential_on_the_same_claims(procedure, combine):
+    from sffaudit.sff import build_lane_table, claimed_sets
+
+    model = _random_model()
+    road = cross_map()
+    cfg = SffConfig(procedure=procedure)
+    lanes = build_lane_table(road, cfg.lane_step_m, cfg.path_lanes)
+    states = _busy_states()
+    accels = np.array([-3.0, 0.0, 1.5])
+    brake = np.full(states.n, 6.0)
+    t0 = 2.03
+    static = build_static_layers(road, RasterConfig(size_px=32, res_m=1.0, origin_col_px=8))
+    got = predictor_rho_for_accels(
+        states, lanes, cfg, ego_row=0, accels_mps2=accels, brake_mps2=brake, t0_s=t0,
+        reaction_s=0.5, ego_path=np.array([0]), model=model, static=static, road_map=road,
+        combine=combine,
+    )
+    assert got.shape == (3, 5) and np.all(got[:, 0] == 0)
+    # reference: the colleague's torch predictor claims + SFF's own procedure claims
+    mc_all = predictor_claims(model, static, states, road, cfg, t0_s=t0)
+    mc = _drop_actor(mc_all, 0)
+    want = np.zeros((3, 5))
+    for c, a in enumerate(accels):
+        ego_states = states.take([0]).replace(accel=np.array([a]))
+        ego = claimed_sets(ego_states, lanes, cfg, brake_mps2=np.array([6.0]),
+                           wheelbase_m=np.array([2.8]), t0_s=t0, reaction_s=0.5,
+                           paths={0: np.array([0])})
+        merged = _merged_claims(ego, mc, cfg)
+        pairs = np.stack([np.zeros(mc.claims.n, np.int64), 1 + np.arange(mc.claims.n)], 1)
+        rho = potential(merged, pairs)
+        col = mc.actor_row
+        if combine == "max":
+            np.maximum.at(want[c], col, rho)
+        else:
+            np.add.at(want[c], col, mc.prob * rho)
+    assert want[:, 1].max() > 0 and want[:, 4].max() == 0  # the lead car overlaps, far one not
+    np.testing.assert_allclose(got, want, rtol=2e-3, atol=1e-3)
+    # the class wraps the same call
+    assert np.all(got[0] <= got[2] + 1e-9)  # accelerating into the lead car claims no less
