@@ -182,7 +182,7 @@ def run_table(
 ) -> str:
     """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
     from sffaudit.progress import progress_bar
-    from sffaudit.report.bench_table import PAPER_TABLE, write_bench_table
+    from sffaudit.report.bench_table import PAPER_TABLE1, write_bench_table
 
     policies = list(policies)
     if predictor and "sff-predictor" not in policies:
@@ -198,7 +198,7 @@ def run_table(
     df = pd.DataFrame(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
     df.to_parquet(out_dir / "runs.parquet", index=False)
-    paths = write_bench_table(df, out_dir, PAPER_TABLE)
+    paths = write_bench_table(df, out_dir, PAPER_TABLE1)
     meta = {
         "iterations": iterations,
         "steps": steps,
