@@ -36,8 +36,12 @@ def test_quick_table_shape_and_provenance(quick_table: Path) -> None:
     assert runs.groupby("iteration")["seed"].nunique().eq(1).all()
     table = pd.read_csv(quick_table / "table.csv")
     assert len(table) == 16
-    for col in ("arrivals_mean", "accident_free_steps_mean", "paper_arrivals",
-                "paper_accident_free_steps"):
+    for col in (
+        "arrivals_mean",
+        "accident_free_steps_mean",
+        "paper_arrivals",
+        "paper_accident_free_steps",
+    ):
         assert col in table.columns, col
     text = (quick_table / "table.md").read_text()
     assert "accident" in text.lower() and "SFF" in text.upper()
@@ -46,7 +50,9 @@ def test_quick_table_shape_and_provenance(quick_table: Path) -> None:
     for row in runs.itertuples():
         log_path = quick_table / "runs" / row.log
         assert read(log_path).sha256 == row.log_sha256
-        summary = json.loads((quick_table / "runs" / f"{Path(row.log).stem}.summary.json").read_text())
+        summary = json.loads(
+            (quick_table / "runs" / f"{Path(row.log).stem}.summary.json").read_text()
+        )
         assert summary["accident_free_steps"] == row.accident_free_steps
         assert 0 <= row.accident_free_steps <= 1000
     means = runs.groupby(["policy", "level"])["arrivals"].mean()
@@ -64,21 +70,46 @@ def test_rerun_resumes_without_redoing(quick_table: Path) -> None:
 
 
 def test_interrupted_bench_resumes_and_keeps_finished_runs(tmp_path: Path) -> None:
-    args = [sys.executable, "-m", "sffaudit.cli", "bench", "table", "--iterations", "2",
-            "--steps", "400", "--policies", "autopilot", "--levels", "no,high", "--workers", "1",
-            "-o", str(tmp_path)]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env={**os.environ, "RERUN_ANALYTICS": "0"})
+    args = [
+        sys.executable,
+        "-m",
+        "sffaudit.cli",
+        "bench",
+        "table",
+        "--iterations",
+        "2",
+        "--steps",
+        "400",
+        "--policies",
+        "autopilot",
+        "--levels",
+        "no,high",
+        "--workers",
+        "1",
+        "-o",
+        str(tmp_path),
+    ]
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "RERUN_ANALYTICS": "0"},
+    )
     runs = tmp_path / "runs"
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 600  # a cold numba cache compiles the kernels first
     while time.monotonic() < deadline and len(list(runs.glob("*.summary.json"))) < 1:
         time.sleep(0.2)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     done = {p: p.read_bytes() for p in runs.glob("*.summary.json")}
     assert 1 <= len(done) < 4
-    r = subprocess.run(args, capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "RERUN_ANALYTICS": "0"})
+    r = subprocess.run(
+        args,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "RERUN_ANALYTICS": "0"},
+    )
     assert r.returncode == 0, r.stderr
     for p, content in done.items():
         assert p.read_bytes() == content  # finished runs untouched
@@ -95,4 +126,5 @@ def test_ray_backend_on_a_real_local_cluster_matches_local(tmp_path: Path) -> No
     strip = ("runs_dir", "record_s", "audit_s")
     for a, b in zip(local, remote, strict=True):
         assert {k: v for k, v in a.items() if k not in strip} == {
-            k: v for k, v in b.items() if k not in strip}
+            k: v for k, v in b.items() if k not in strip
+        }

@@ -17,15 +17,27 @@ ENV = {**os.environ, "RERUN_ANALYTICS": "0", "MPLBACKEND": "Agg"}
 
 
 def run(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([*EXE, *args], capture_output=True, text=True, cwd=cwd, env=ENV,
-                          timeout=timeout)
+    return subprocess.run(
+        [*EXE, *args], capture_output=True, text=True, cwd=cwd, env=ENV, timeout=timeout
+    )
 
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("rec") / "run.mcap"
-    r = run("record", "--policy", "autopilot", "--aggression", "low", "--seed", "2",
-            "--steps", "600", "-o", str(out))
+    r = run(
+        "record",
+        "--policy",
+        "autopilot",
+        "--aggression",
+        "low",
+        "--seed",
+        "2",
+        "--steps",
+        "600",
+        "-o",
+        str(out),
+    )
     assert r.returncode == 0, r.stderr
     assert "600 steps" in r.stdout and "steps/s" in r.stdout
     return out
@@ -75,20 +87,35 @@ def test_audit_json_summary_and_report_files(recording: Path, tmp_path: Path) ->
     r = run("audit", str(recording), "-o", str(out), "--format", "json")
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
-    for name in ("arrivals", "accident_free_steps", "collisions", "at_fault_collisions",
-                 "red_light_violations"):
+    for name in (
+        "arrivals",
+        "accident_free_steps",
+        "collisions",
+        "at_fault_collisions",
+        "red_light_violations",
+    ):
         assert name in summary["metrics"]
     assert len(summary["identity"]["log_sha256"]) == 64
-    for f in ("audit.parquet", "pairs.parquet", "events.json", "summary.json", "trace.md",
-              "report.html", "run.rrd"):
+    for f in (
+        "audit.parquet",
+        "pairs.parquet",
+        "events.json",
+        "summary.json",
+        "trace.md",
+        "report.html",
+        "run.rrd",
+    ):
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
 
 
 def test_record_killed_with_sigkill_is_audited_up_to_its_last_chunk(tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([*EXE, "record", "--policy", "autopilot", "--steps", "20000",
-                             "-o", str(out)], env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [*EXE, "record", "--policy", "autopilot", "--steps", "20000", "-o", str(out)],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 120
     # Wait until a few chunks are on disk, then kill hard.
     while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 3_000_000):
@@ -106,8 +133,12 @@ def test_record_killed_with_sigkill_is_audited_up_to_its_last_chunk(tmp_path: Pa
 
 def test_record_interrupted_with_ctrl_c_closes_the_file(tmp_path: Path) -> None:
     out = tmp_path / "intr.mcap"
-    proc = subprocess.Popen([*EXE, "record", "--steps", "20000", "-o", str(out)], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [*EXE, "record", "--steps", "20000", "-o", str(out)],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 1_000_000):
         time.sleep(0.2)

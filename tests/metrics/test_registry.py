@@ -9,26 +9,53 @@ import pytest
 from sffaudit.errors import ConfigError
 from sffaudit.metrics import REGISTRY, MetricContext, MetricRegistry, compute_metrics
 
-REQUIRED = ("arrivals", "accident_free_steps", "collisions", "at_fault_collisions",
-            "red_light_violations", "distance_driven_m", "mean_speed_mps", "hard_brakes",
-            "max_jerk_mps3", "min_ttc_s", "time_rho_positive_s", "ego_constraint_violations",
-            "rss_dangerous_time_s", "rss_sff_disagreements")
+REQUIRED = (
+    "arrivals",
+    "accident_free_steps",
+    "collisions",
+    "at_fault_collisions",
+    "red_light_violations",
+    "distance_driven_m",
+    "mean_speed_mps",
+    "hard_brakes",
+    "max_jerk_mps3",
+    "min_ttc_s",
+    "time_rho_positive_s",
+    "ego_constraint_violations",
+    "rss_dangerous_time_s",
+    "rss_sff_disagreements",
+)
 
 
 def _ctx(ego_id: int = 0, n: int = 100) -> MetricContext:
-    steps = pd.DataFrame({
-        "step": np.arange(n), "ego_speed_mps": np.full(n, 10.0),
-        "ego_accel_mps2": np.r_[np.zeros(n - 10), np.full(10, -5.0)],
-        "ego_jerk_mps3": np.r_[np.zeros(n - 10), -100.0, np.zeros(9)],
-        "min_ttc_s": np.r_[np.full(n - 1, np.inf), 2.5], "ego_max_rho": np.r_[np.zeros(n - 4), np.ones(4)],
-        "ego_violation": np.r_[np.zeros(n - 2, bool), True, True],
-        "rss_dangerous": np.r_[np.zeros(n - 4, bool), True, True, True, True], "rss_valid": True,
-    })
-    events = [{"kind": "arrival", "actor": 0, "step": 10}, {"kind": "arrival", "actor": 5, "step": 11},
-              {"kind": "red_light", "actor": 0, "step": 20}, {"kind": "red_light", "actor": 3, "step": 21}]
+    steps = pd.DataFrame(
+        {
+            "step": np.arange(n),
+            "ego_speed_mps": np.full(n, 10.0),
+            "ego_accel_mps2": np.r_[np.zeros(n - 10), np.full(10, -5.0)],
+            "ego_jerk_mps3": np.r_[np.zeros(n - 10), -100.0, np.zeros(9)],
+            "min_ttc_s": np.r_[np.full(n - 1, np.inf), 2.5],
+            "ego_max_rho": np.r_[np.zeros(n - 4), np.ones(4)],
+            "ego_violation": np.r_[np.zeros(n - 2, bool), True, True],
+            "rss_dangerous": np.r_[np.zeros(n - 4, bool), True, True, True, True],
+            "rss_valid": True,
+        }
+    )
+    events = [
+        {"kind": "arrival", "actor": 0, "step": 10},
+        {"kind": "arrival", "actor": 5, "step": 11},
+        {"kind": "red_light", "actor": 0, "step": 20},
+        {"kind": "red_light", "actor": 3, "step": 21},
+    ]
     collisions = [{"a_id": 0, "b_id": 7, "step": 90, "at_fault": [7]}]
-    return MetricContext(steps=steps, pairs=pd.DataFrame(), events=events, collisions=collisions,
-                         dt_s=0.05, ego_id=ego_id)
+    return MetricContext(
+        steps=steps,
+        pairs=pd.DataFrame(),
+        events=events,
+        collisions=collisions,
+        dt_s=0.05,
+        ego_id=ego_id,
+    )
 
 
 def test_every_required_metric_is_registered() -> None:

@@ -16,6 +16,8 @@ from simulator.config import ScenarioConfig
 from simulator.world import World
 
 EGO = 0
+# the junction gap rules off: only the safety potential decides
+POTENTIAL_ONLY = {"entry_reaction_s": 0.0, "runner_horizon_s": 0.0, "gap_margin_s": -1.0}
 
 
 # ---------------------------------------------------------------- selection rule
@@ -211,7 +213,7 @@ def test_stops_for_a_vehicle_running_a_red_light_across_its_path():
     w.driver.light_lane[1] = lane_c  # the NPC has decided to run this red light
     w.driver.ignore_light[1] = True
     obs = w._observe()
-    pol = make_policy("sff")
+    pol = make_policy("sff", **POTENTIAL_ONLY)  # the potential's own response, no gap rules
     pol.reset(obs)
     obs, decisions, hit = _drive(w, pol, obs, 160)
     assert hit is None
@@ -220,6 +222,69 @@ def test_stops_for_a_vehicle_running_a_red_light_across_its_path():
     assert min(d.accel_mps2 for d in decisions) < -1.0
     # the NPC really ran the red light through the ego's path
     assert rm.junction[w.lane[1]] < 0 and w.prev_lane[1] >= 0
+
+
+def _runner_approach(**params):
+    """Ego 60 m before the conflict zone of a green crossing at 11 m/s, a light runner 45 m
+    before it on the red crossing approach; (decisions, hit, ego lanes driven, runner row)."""
+    w, t_green, lane_e, ce, lane_c, cc = _red_light_runner_setup()
+    rm, g = w.road_map, w.geometry
+    w._step = int(round(t_green / w.config.dt_s))
+    w._light_state[:] = w._timing.states(t_green)
+    s_e = float(rm.lane_length_m[lane_e]) + g.zone_in[ce, cc] - 60.0
+    s_c = float(rm.lane_length_m[lane_c]) + g.zone_in[cc, ce] - 45.0
+    assert s_e > 0 and s_c > 0
+    _place(w, EGO, lane_e, s_e, 11.0)
+    _place(w, 1, lane_c, s_c, 11.0)
+    w.flags[1] = 0
+    w.driver.dest_lane[EGO] = int(rm.successors(ce)[0])
+    w.driver.dest_lane[1] = int(rm.successors(cc)[0])
+    w.driver.dest_s[[EGO, 1]] = 40.0
+    w.driver.light_lane[1] = lane_c
+    w.driver.ignore_light[1] = True
+    obs = w._observe()
+    pol = make_policy("sff", **params)
+    pol.reset(obs)
+    lanes: list[tuple[int, int]] = []
+
+    def log_lanes(k, o):
+        lanes.append((int(o.states.lane[EGO]), int(o.states.lane[1])))
+        return o
+
+    obs, decisions, hit = _drive(w, pol, obs, 160, log_lanes)
+    return decisions, hit, lanes, rm, lane_c
+
+
+def test_holds_before_the_junction_while_a_light_runner_approaches():
+    decisions, hit, lanes, rm, lane_c = _runner_approach()
+    assert hit is None
+    assert any(d.rationale.startswith("holding") for d in decisions)
+    # the ego does not enter the junction while the runner is still on its approach
+    assert not any(rm.junction[e] >= 0 and r == lane_c for e, r in lanes)
+    off, _, _, _, _ = _runner_approach(**POTENTIAL_ONLY)
+    assert not any(d.rationale.startswith("holding") for d in off)
+
+
+def test_nominal_hold_stops_before_the_point():
+    from sffaudit.policies.sff_nominal import NominalParams, RoutePath, nominal_accel
+
+    w = World(ScenarioConfig(n_npcs=1, aggression="no"))
+    w.reset(0)
+    rm = w.road_map
+    lane = int(np.flatnonzero((rm.junction < 0) & (rm.lane_length_m > 70))[0])
+    path = RoutePath(np.array([lane]), np.array([0.0]), -1)
+    none = np.full(rm.n_lanes, -1.0)
+    kw = dict(v_mps=10.0, length_m=4.5, max_accel_mps2=3.0, comfort_brake_mps2=3.5,
+              max_brake_mps2=8.0, go_on_yellow=False, params=NominalParams())
+    free = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
+                         np.zeros(1, dtype=np.int64), **kw)
+    held = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
+                         np.zeros(1, dtype=np.int64), hold_m=15.0, **kw)
+    assert not free.held and held.held
+    assert np.isclose(held.accel_mps2, -100.0 / (2.0 * 14.0))  # v^2 / 2(d - stop gap)
+    late = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
+                         np.zeros(1, dtype=np.int64), hold_m=2.0, **kw)
+    assert not late.held  # too late to stop before it: no hold
 
 
 def _episode(aggression: str, seed: int, steps: int) -> tuple[int, bool]:
