@@ -79,8 +79,17 @@ class SffTuning:
     lookahead during a lane change; lane_change_timeout_s [s]: a change not completed by then is
     abandoned; creep_after_s [s]: a stopped ego blocked only by stopped actors for this long may
     creep; creep_accel_mps2 [m/s^2] and creep_speed_mps [m/s]: how. prune_slack_m [m]: extra
-    distance kept when pruning actors whose claims cannot reach the ego's. Nominal speed and
-    light handling: see `NominalParams`.
+    distance kept when pruning actors whose claims cannot reach the ego's. box_room_m [m] and
+    box_slow_mps [m/s]: don't block the box, hold before a junction unless its exit lane has
+    the ego's length plus box_room_m free of actors slower than box_slow_mps (box_room_m < 0:
+    off). side_escape_mps [m/s]: below this speed an unavoidable overlap with a moving actor
+    beside the ego is left by the least rise (accelerating away allowed), not full braking
+    (0: off). entry_reaction_s [s] and entry_heading_rad [rad]: gap acceptance before a
+    junction, see `_entry_gate_blocked` (0 s: off); runner_horizon_s [s] and runner_brake_mps2
+    [m/s^2]: hold before a junction a light runner approaches, see `_runner_coming` (0 s: off);
+    gap_margin_s [s] and gap_accel_mps2 [m/s^2]: gap acceptance from the others' next
+    connectors, see `_gap_too_short` (< 0: off). Nominal speed and light handling: see
+    `NominalParams`.
     """
 
     decay: float = 0.9
@@ -100,6 +109,15 @@ class SffTuning:
     stop_brake_frac: float = 0.6
     stop_gap_m: float = 1.0
     lookahead_m: float = 80.0
+    box_room_m: float = 2.0
+    box_slow_mps: float = 2.0
+    side_escape_mps: float = 0.0
+    entry_reaction_s: float = 2.5
+    entry_heading_rad: float = 0.5
+    runner_horizon_s: float = 6.0
+    runner_brake_mps2: float = 1.0
+    gap_margin_s: float = 1.0
+    gap_accel_mps2: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.decay <= 1.0:
@@ -176,7 +194,8 @@ class SffPolicy:
             from simulator.town import LaneGeometry
 
             self._lanes = build_lane_table(rm, self.config.lane_step_m, self.config.path_lanes)
-            self._toward = LaneGeometry.from_road_map(rm).toward
+            self._geom = LaneGeometry.from_road_map(rm)
+            self._toward = self._geom.toward
             self._stop_s = np.full(rm.n_lanes, -1.0)
             self._stop_signal = np.zeros(rm.n_lanes, dtype=np.int64)
             self._stop_s[rm.stop_lane] = rm.stop_s
@@ -236,8 +255,9 @@ class SffPolicy:
         rho, rho_ref = rho_all[:-1, 1:], rho_all[-1, 1:]
         ids = st.id[rows[1:]]
         rho_prev = self._rho_prev(ids)
+        escape = _escapable(st, e, rows[1:], tun.side_escape_mps)
         sel = select(grid, i_nom, rho, rho_ref, rho_prev, self._prev_accel, jerk_step,
-                     tun.decay, self.config.tol, behind=_behind(st, e, rows[1:]))
+                     tun.decay, self.config.tol, behind=escape)
         index, creeping = sel.index, False
         if creep and a_nom > 0 and grid[index] <= 0.0:
             index, creeping = self._creep_index(obs, rows, grid, rho, sel, path.lanes)
@@ -268,13 +288,157 @@ class SffPolicy:
             if light == int(LightState.YELLOW) and d_line > -0.5:
                 self._go_on_yellow = not can_stop_comfortably(
                     v, d_line - self.tuning.stop_gap_m, float(spec["comfort_brake_mps2"]))
-        return nominal_accel(
-            rm, path, self._stop_s, self._stop_signal, obs.lights.state, v_mps=v,
-            length_m=float(st.length[e]), max_accel_mps2=float(spec["max_accel_mps2"]),
-            comfort_brake_mps2=float(spec["comfort_brake_mps2"]),
-            max_brake_mps2=float(spec["max_brake_mps2"]), go_on_yellow=self._go_on_yellow,
-            params=self.tuning.nominal(),
+        kw = {
+            "v_mps": v, "length_m": float(st.length[e]),
+            "max_accel_mps2": float(spec["max_accel_mps2"]),
+            "comfort_brake_mps2": float(spec["comfort_brake_mps2"]),
+            "max_brake_mps2": float(spec["max_brake_mps2"]), "go_on_yellow": self._go_on_yellow,
+            "params": self.tuning.nominal(),
+        }
+        nom = nominal_accel(rm, path, self._stop_s, self._stop_signal, obs.lights.state, **kw)
+        hold_m = self._box_hold(obs, path, nom.accel_mps2)
+        if math.isfinite(hold_m):
+            nom = nominal_accel(rm, path, self._stop_s, self._stop_signal, obs.lights.state,
+                                hold_m=hold_m, **kw)
+        return nom
+
+    def _box_hold(self, obs: Observation, path: Any, a_nom: float) -> float:
+        """Front bumper to the entry of the next junction on the path [m] when the ego must not
+        enter it yet, inf when it may (or is already inside, or is held anyway). Must not:
+        it could not clear the box (a slow actor on the connector, or no room for the ego plus
+        `box_room_m` behind the last slow actor at the start of the exit lane; off when
+        box_room_m < 0), or one of the gap rules (`_entry_gate_blocked`, `_runner_coming`,
+        `_gap_too_short`) says wait."""
+        room = self.tuning.box_room_m
+        rm, st, e = obs.road_map, obs.states, obs.ego_index
+        if a_nom <= 0.0 and st.speed[e] < 0.2 or rm.junction[path.lanes[0]] >= 0:
+            return math.inf
+        conn = np.flatnonzero(rm.junction[path.lanes[1:]] >= 0)
+        if conn.size == 0:
+            return math.inf
+        k = int(conn[0]) + 1
+        d_entry = float(path.start_m[k]) - 0.5 * float(st.length[e])
+        if d_entry > 40.0 or k + 1 >= path.lanes.shape[0]:
+            return math.inf
+        conn_lane, exit_lane = int(path.lanes[k]), int(path.lanes[k + 1])
+        slow = st.speed < self.tuning.box_slow_mps
+        slow[e] = False
+        rear_s = obs.lane_s_m - 0.5 * st.length
+        blocked = slow & (((st.lane == conn_lane) & (obs.lane_s_m > 0.0))
+                          | ((st.lane == exit_lane) & (rear_s < float(st.length[e]) + room)))
+        box = room >= 0.0 and bool(blocked.any())
+        if box or self._entry_gate_blocked(obs, path, a_nom, d_entry) or \
+                self._runner_coming(obs, int(rm.junction[conn_lane]), d_entry) or \
+                self._gap_too_short(obs, conn_lane, d_entry):
+            return d_entry
+        return math.inf
+
+    def _gap_too_short(self, obs: Observation, conn: int, d_entry_m: float) -> bool:
+        """Gap acceptance from intent: whether a moving actor whose connector (its lane inside
+        the junction, else `obs.next_connector`) conflicts with the ego's connector `conn`
+        occupies the conflict zone, at constant speed, within gap_margin_s [s] of the time the
+        ego would (from its speed, accelerating at gap_accel_mps2). Actors held by a red light
+        are left to the runner rule. Only where the ego can still stop comfortably before the
+        entry (d_entry_m [m] ahead of its front); off when gap_margin_s < 0."""
+        tun, st, e, rm, g = self.tuning, obs.states, obs.ego_index, obs.road_map, self._geom
+        spec = obs.vehicle_specs[str(int(st.kind[e]))]
+        v_e = float(st.speed[e])
+        if tun.gap_margin_s < 0.0 or not can_stop_comfortably(
+                v_e, d_entry_m - tun.stop_gap_m, float(spec["comfort_brake_mps2"])):
+            return False
+        lane = st.lane.astype(np.int64)
+        okl = (lane >= 0) & (lane < rm.n_lanes)
+        lane = np.where(okl, lane, 0)
+        inside = okl & (rm.junction[lane] >= 0)
+        cj = np.where(inside, lane, np.asarray(obs.next_connector, dtype=np.int64))
+        ok = okl & (cj >= 0) & (cj < rm.n_lanes) & (st.speed > 1.0)
+        ok[e] = False
+        cj = np.where(ok, cj, 0)
+        ok &= g.conflict[conn, cj]
+        if not ok.any():
+            return False
+        sig = self._stop_signal[lane]
+        held = ~inside & (self._stop_s[lane] >= 0) & (
+            obs.lights.state[sig] == int(LightState.RED))
+        ok &= ~held
+        front = obs.lane_s_m + 0.5 * st.length
+        to_lane_end = np.where(inside, 0.0, rm.lane_length_m[lane] - front)
+        s_on = np.where(inside, front, 0.0)
+        d_in = to_lane_end + g.zone_in[cj, conn] - s_on
+        d_out = to_lane_end + g.zone_out[cj, conn] - s_on + st.length
+        ok &= d_out > 0.0
+        v = np.maximum(st.speed, 0.5)
+        t_in, t_out = np.maximum(d_in, 0.0) / v, d_out / v
+        a = tun.gap_accel_mps2
+        len_e = float(st.length[e])
+
+        def t_ego(d: np.ndarray) -> np.ndarray:
+            return (np.sqrt(v_e * v_e + 2.0 * a * np.maximum(d, 0.0)) - v_e) / a
+
+        e_in = t_ego(d_entry_m + g.zone_in[conn, cj])
+        e_out = t_ego(d_entry_m + g.zone_out[conn, cj] + len_e)
+        m = tun.gap_margin_s
+        clash = ok & (t_in < e_out + m) & (t_out > e_in - m)
+        return bool(clash.any())
+
+    def _runner_coming(self, obs: Observation, junction: int, d_entry_m: float) -> bool:
+        """Whether an actor approaching `junction` on a red or yellow light, not braking
+        (accel > -0.3 m/s^2) though a stop needs more than runner_brake_mps2 (v^2 > 2 * b * its
+        distance to the line), would reach its line within runner_horizon_s [s] at its speed:
+        a light runner the claims (which assume it brakes) do not foresee. Only where the ego
+        can still stop comfortably before the entry; off when runner_horizon_s is 0."""
+        tun, st, e, rm = self.tuning, obs.states, obs.ego_index, obs.road_map
+        spec = obs.vehicle_specs[str(int(st.kind[e]))]
+        if tun.runner_horizon_s <= 0.0 or not can_stop_comfortably(
+                float(st.speed[e]), d_entry_m - tun.stop_gap_m,
+                float(spec["comfort_brake_mps2"])):
+            return False
+        lane = st.lane.astype(np.int64)
+        ok = (lane >= 0) & (lane < self._stop_s.shape[0])
+        lane = np.where(ok, lane, 0)
+        stop_s = np.where(ok, self._stop_s[lane], -1.0)
+        sig = self._stop_signal[lane]
+        light = obs.lights.state[sig]
+        same = rm.signal_junction[sig] == junction
+        d_line = stop_s - obs.lane_s_m - 0.5 * st.length
+        v = np.maximum(st.speed, 0.0)
+        red = (light == int(LightState.RED)) | (light == int(LightState.YELLOW))
+        fast = v * v > 2.0 * tun.runner_brake_mps2 * np.maximum(d_line, 0.1)
+        soon = d_line < v * tun.runner_horizon_s
+        coasting = st.accel > -0.3  # not braking for its light
+        run = ok & (stop_s >= 0) & same & red & (d_line > -0.5) & (v > 2.0) & fast & soon & \
+            coasting
+        run[e] = False
+        return bool(run.any())
+
+    def _entry_gate_blocked(self, obs: Observation, path: Any, a_nom: float,
+                            d_entry_m: float) -> bool:
+        """Gap acceptance before a junction: whether the ego's claim with the longer reaction
+        time `entry_reaction_s` (holding max(a_nom, 0); long enough to cross the junction)
+        overlaps the claim of a moving actor crossing or oncoming (heading differs by more than
+        `entry_heading_rad`, not on the ego's path). Only where a comfortable stop before the
+        entry is still possible; off when entry_reaction_s is 0."""
+        tun, st, e = self.tuning, obs.states, obs.ego_index
+        spec = obs.vehicle_specs[str(int(st.kind[e]))]
+        v = float(st.speed[e])
+        if tun.entry_reaction_s <= 0.0 or not can_stop_comfortably(
+                v, d_entry_m - tun.stop_gap_m, float(spec["comfort_brake_mps2"])):
+            return False
+        dyaw = np.abs((st.yaw - st.yaw[e] + math.pi) % (2.0 * math.pi) - math.pi)
+        cand = (st.speed > 1.0) & (dyaw > tun.entry_heading_rad) & ~np.isin(st.lane, path.lanes)
+        cand[e] = False
+        if not cand.any():
+            return False
+        rows = np.concatenate([[e], np.flatnonzero(cand)])
+        sub = st.take(rows)
+        react = np.full(sub.n, self.other_reaction_s)
+        react[0] = tun.entry_reaction_s
+        rho = ego_rho_for_accels(
+            sub, self._lanes, self.config, ego_row=0, accels_mps2=np.array([max(a_nom, 0.0)]),
+            brake_mps2=self._brake_by_kind[sub.kind.astype(np.int64)], t0_s=obs.t_s,
+            reaction_s=react, ego_path=path.lanes,
         )
+        return bool(rho.max() > 0.0)
 
     def _reaction(self, n: int, ego_row: int) -> np.ndarray:
         react = np.full(n, self.other_reaction_s)
@@ -452,10 +616,20 @@ class SffPolicy:
         )
 
 
-def _behind(st: ActorStates, e: int, rows: np.ndarray) -> np.ndarray:
-    """(M,) bool: the centre of each actor `rows` lies behind the ego's rear axle line."""
+def _escapable(st: ActorStates, e: int, rows: np.ndarray, side_escape_mps: float
+               ) -> np.ndarray:
+    """(M,) bool: actors `rows` whose unavoidable overlap the ego may leave by accelerating
+    (least rise) instead of braking: those whose centre lies behind the ego's rear, and, while
+    the ego is slower than side_escape_mps [m/s] (a standing start: braking cannot move it out
+    of the way), moving ones beside it (more lateral than longitudinal, not ahead of its front)."""
     dx, dy = st.x[rows] - st.x[e], st.y[rows] - st.y[e]
-    return dx * math.cos(st.yaw[e]) + dy * math.sin(st.yaw[e]) < -0.5 * st.length[e]
+    c, s = math.cos(st.yaw[e]), math.sin(st.yaw[e])
+    lon, lat = dx * c + dy * s, -dx * s + dy * c
+    half = 0.5 * st.length[e]
+    out = lon < -half
+    if st.speed[e] < side_escape_mps:
+        out |= (np.abs(lat) > np.abs(lon)) & (lon < half) & (st.speed[rows] > 0.5)
+    return out
 
 
 def _direction(st: ActorStates, e: int, row: int) -> str:
@@ -471,7 +645,9 @@ def _rationale(obs: Observation, nominal: Any, a: float, row_b: int, rho_b: floa
                terms: Mapping[str, float], sel: Selection, creeping: bool) -> str:
     st, e = obs.states, obs.ego_index
     a_nom = nominal.accel_mps2
-    if nominal.light >= 0:
+    if nominal.held:
+        why = f"holding {nominal.stop_dist_m:.1f} m before the junction: its exit is blocked"
+    elif nominal.light >= 0:
         light = LightState(nominal.light).name.lower()
         why = f"stopping for {light} in {nominal.stop_dist_m:.1f} m"
     else:

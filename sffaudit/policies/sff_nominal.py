@@ -83,23 +83,28 @@ def route_path(road_map: RoadMap, toward: np.ndarray, route: np.ndarray, lane: i
 class Nominal:
     """accel_mps2 [m/s^2]; v_target_mps [m/s]; stop_dist_m [m] front to the stop point of a
     light whose stop decides the command (inf none); light: LightState of it (-1 none);
-    stop_lane: approach lane of the next stop line on the path (-1 none)."""
+    stop_lane: approach lane of the next stop line on the path (-1 none); held: the command
+    stops before a junction whose exit is blocked (`hold_m`)."""
 
     accel_mps2: float
     v_target_mps: float
     stop_dist_m: float
     light: int
     stop_lane: int
+    held: bool = False
 
 
 def nominal_accel(road_map: RoadMap, path: RoutePath, stop_s_by_lane: np.ndarray,
                   stop_signal_by_lane: np.ndarray, light_state: np.ndarray, *, v_mps: float,
                   length_m: float, max_accel_mps2: float, comfort_brake_mps2: float,
-                  max_brake_mps2: float, go_on_yellow: bool, params: NominalParams) -> Nominal:
+                  max_brake_mps2: float, go_on_yellow: bool, params: NominalParams,
+                  hold_m: float = math.inf) -> Nominal:
     """Nominal acceleration [m/s^2] from the route's target speed and the next stop line.
 
     go_on_yellow: the ego decided earlier on this approach that it cannot stop comfortably for
-    yellow (and then also runs through the following red: it is committed)."""
+    yellow (and then also runs through the following red: it is committed). hold_m [m]: front
+    bumper to a point the ego must not pass yet (a junction entry whose exit is blocked: don't
+    block the box); obeyed like a red light where a stop before it is still possible."""
     lanes, starts = path.lanes, path.start_m
     vlim = road_map.speed_limit_mps
     v_target = float(vlim[lanes[0]])
@@ -110,7 +115,7 @@ def nominal_accel(road_map: RoadMap, path: RoutePath, stop_s_by_lane: np.ndarray
         v_target = min(v_target, math.sqrt(float(vlim[lane]) ** 2 + 2.0 * b_curve * dist))
     a = params.speed_gain_per_s * (v_target - v_mps)
     a = min(max(a, -comfort_brake_mps2), max_accel_mps2)
-    stop_dist, light, stop_lane = math.inf, -1, -1
+    stop_dist, light, stop_lane, held = math.inf, -1, -1, False
     for lane, start in zip(lanes, starts, strict=True):
         s_stop = float(stop_s_by_lane[lane])
         if s_stop < 0.0:
@@ -132,7 +137,12 @@ def nominal_accel(road_map: RoadMap, path: RoutePath, stop_s_by_lane: np.ndarray
             if a_stop < a:
                 a, stop_dist, light = a_stop, d_line - params.stop_gap_m, st
         break
-    return Nominal(float(a), v_target, stop_dist, light, stop_lane)
+    if math.isfinite(hold_m) and v_mps * v_mps <= 2.0 * max_brake_mps2 * max(hold_m, 0.0) + 1.0:
+        a_hold = _stop_accel(hold_m - params.stop_gap_m, v_mps, comfort_brake_mps2,
+                             max_brake_mps2, params.stop_brake_frac)
+        if a_hold < a:
+            a, stop_dist, light, held = a_hold, hold_m - params.stop_gap_m, -1, True
+    return Nominal(float(a), v_target, stop_dist, light, stop_lane, held)
 
 
 def _stop_accel(d_m: float, v_mps: float, comfort_mps2: float, max_mps2: float, frac: float

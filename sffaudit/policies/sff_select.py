@@ -63,7 +63,8 @@ def select(accels: np.ndarray, nominal_index: int, rho: np.ndarray, rho_ref: np.
     """Pick a candidate (see the module docstring). accels (C,) [m/s^2], ascending (index 0 is
     full braking, the safety procedure); rho (C, M), rho_ref (M,) and rho_prev (M,) [m^2 s];
     prev_mps2: last command; jerk_step_mps2: allowed change per step; behind (M,) bool: actors
-    behind the ego (default none).
+    the ego may escape by accelerating, those behind it (default none; the policy adds moving
+    actors beside a nearly stopped ego).
 
     An unavoidable overlap (rho > 0 for every candidate) with an actor that is NOT behind the
     ego forces the safety procedure itself, full braking: the spacetime measure of the overlap
