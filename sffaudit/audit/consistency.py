@@ -90,7 +90,8 @@ def _sff_check(
     applicable, ok = np.zeros(T, dtype=bool), np.ones(T, dtype=bool)
     d = log.decisions
     params = dict(log.meta.policy_params)
-    if d.empty or "sff" not in params:
+    # Predictor claims are recomputed by the audit's own predictor pass, not step by step here.
+    if d.empty or "sff" not in params or params.get("claimed_sets") == "predictor":
         return applicable, ok
     d = d.drop_duplicates("step", keep="last")
     d = d[(d["binding_actor"] >= 0) & np.isfinite(d["rho"])]

@@ -33,11 +33,12 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sffaudit.errors import ConfigError
+from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorKind, ActorStates, Decision, LightState
 from sffaudit.policies.base import Observation
 from sffaudit.policies.sff_lateral import (
@@ -65,6 +66,8 @@ from sffaudit.sff import (
 from sffaudit.sff.profile import distance, stop_time
 
 DEFAULT_SFF = {"margin_m": 0.6}
+# The trained checkpoint that ships with the package (`python -m sffaudit.predictor.reproduce`).
+SHIPPED_PREDICTOR = Path(__file__).resolve().parent.parent / "predictor" / "predictor.pt"
 
 
 @dataclass(frozen=True)
@@ -136,8 +139,9 @@ class SffPolicy:
     sff: SffConfig fields of the ego-vs-others potential (the ego's expanded margin_m among
     them; default margin_m 0.6 m); ego_reaction_s / other_reaction_s [s]; brake: "max" or
     "comfort", the vehicle_specs brake of every actor's safety procedure; claimed_sets:
-    "procedure" (the hand-written safety procedure) or "predictor" (not available yet);
-    predictor_path; any `SffTuning` field.
+    "procedure" (the hand-written safety procedure) or "predictor" (the other actors' claims
+    from the learned predictor, `predictor_path`, by default the shipped checkpoint; the ego's
+    own claim stays its braking procedure); any `SffTuning` field.
     """
 
     name = "sff"
@@ -150,11 +154,10 @@ class SffPolicy:
             raise ConfigError(
                 f"sff policy: claimed_sets is {claimed_sets!r}; use 'procedure' or 'predictor'."
             )
-        if claimed_sets == "predictor":
-            raise ConfigError(
-                "sff policy: claimed_sets='predictor' is not available yet (the predictor's "
-                "claimed sets have no policy fast path); use --claimed-sets procedure."
-            )
+        if claimed_sets == "predictor" and predictor_path is None:
+            predictor_path = str(SHIPPED_PREDICTOR)
+        if claimed_sets == "predictor" and not Path(predictor_path).is_file():
+            raise CheckpointError(f"{predictor_path}: no such predictor checkpoint file.")
         if brake not in ("max", "comfort"):
             raise ConfigError(f"sff policy: brake is {brake!r}; use 'max' or 'comfort'.")
         unknown = set(tuning) - {f.name for f in dataclasses.fields(SffTuning)}
@@ -184,6 +187,10 @@ class SffPolicy:
             "predictor_path": predictor_path,
             **dataclasses.asdict(self.tuning),
         }
+        self.claimed_sets = claimed_sets
+        self.predictor_path = predictor_path
+        self._predictor: Any = None
+        self._lights: Any = None
         self._lanes: LaneTable | None = None
         self._map_id = -1
 
@@ -201,6 +208,10 @@ class SffPolicy:
             self._stop_s[rm.stop_lane] = rm.stop_s
             self._stop_signal[rm.stop_lane] = np.maximum(rm.stop_signal, 0)
             self._map_id = id(rm)
+            if self.claimed_sets == "predictor":
+                from sffaudit.predictor.claims import PredictorClaims
+
+                self._predictor = PredictorClaims(self.predictor_path, rm, obs.vehicle_specs)
         specs = obs.vehicle_specs
         kinds = [int(k) for k in specs]
         size = max(max(kinds), int(ActorKind.OTHER)) + 1
@@ -234,6 +245,7 @@ class SffPolicy:
         if self._lanes is None or self._map_id != id(obs.road_map):
             self.reset(obs)
         rm, st, e, tun = obs.road_map, obs.states, obs.ego_index, self.tuning
+        self._lights = obs.lights
         spec = obs.vehicle_specs[str(int(st.kind[e]))]
         v = float(st.speed[e])
         lane = int(st.lane[e])
@@ -475,10 +487,16 @@ class SffPolicy:
             if ego_path.shape[0] and ego_path[0] == lane and np.array_equal(chain[:k],
                                                                             ego_path[:k]):
                 ego_path = None  # the default chain IS the route: same claim, cheaper call
+        brake = self._brake_by_kind[sub.kind.astype(np.int64)]
+        if self._predictor is not None:  # the others' claims from the learned predictor
+            return self._predictor.rho_for_accels(
+                sub, self._lanes, self.config, ego_row=0, accels_mps2=accels, brake_mps2=brake,
+                t0_s=t0_s, reaction_s=self._reaction(sub.n, 0), ego_path=ego_path,
+                lights=self._lights.state, light_ids=self._lights.ids,
+            )
         return ego_rho_for_accels(
-            sub, self._lanes, self.config, ego_row=0, accels_mps2=accels,
-            brake_mps2=self._brake_by_kind[sub.kind.astype(np.int64)], t0_s=t0_s,
-            reaction_s=self._reaction(sub.n, 0), ego_path=ego_path,
+            sub, self._lanes, self.config, ego_row=0, accels_mps2=accels, brake_mps2=brake,
+            t0_s=t0_s, reaction_s=self._reaction(sub.n, 0), ego_path=ego_path,
         )
 
     def _creep_index(self, obs: Observation, rows: np.ndarray, grid: np.ndarray,

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sffaudit.errors import ConfigError
+from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorFlag, EventKind, LightState
 from sffaudit.policies import make_policy, policy_names
 from sffaudit.policies.sff import SffPolicy
@@ -71,8 +71,10 @@ def test_registry_params_roundtrip_and_errors():
     assert params["ego_reaction_s"] > params["other_reaction_s"]
     assert params["brake"] in ("max", "comfort")
     assert SffPolicy(**params).params == params
-    with pytest.raises(ConfigError, match="predictor"):
+    with pytest.raises(CheckpointError, match="x.pt"):
         make_policy("sff", claimed_sets="predictor", predictor_path="x.pt")
+    with pytest.raises(ConfigError, match="claimed_sets"):
+        make_policy("sff", claimed_sets="oracle")
     with pytest.raises(ConfigError, match="unknown"):
         make_policy("sff", bogus=1)
     with pytest.raises(ConfigError, match="brake"):
@@ -344,3 +346,18 @@ def test_record_and_recorded_rho_matches_replay(tmp_path):
     replay = policy_rho_at(log, ego_col, rows, hit["binding_actor"].to_numpy(), params)
     close = np.isclose(replay, hit["rho"].to_numpy(), rtol=1e-6, atol=1e-9)
     assert close.mean() >= 0.8  # the audit replays the ego's path from the lanes it drove
+
+
+def test_predictor_claimed_sets_drive_and_record(tmp_path) -> None:
+    """--claimed-sets predictor: the shipped checkpoint gives the other actors' claims."""
+    from sffaudit.log import read
+    from sffaudit.record import record_run
+
+    out = tmp_path / "pred.mcap"
+    summary = record_run(out, policy="sff", aggression="intermediate", seed=1, steps=300,
+                         policy_params={"claimed_sets": "predictor"})
+    assert summary.steps >= 1
+    log = read(out)
+    assert log.meta.policy_params["claimed_sets"] == "predictor"
+    assert log.meta.policy_params["predictor_path"].endswith("predictor.pt")
+    assert (log.decisions["rationale"].str.len() > 0).all()
