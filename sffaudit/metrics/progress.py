@@ -25,4 +25,5 @@ def distance_driven_m(ctx: MetricContext) -> tuple[float, bool]:
 @REGISTRY.register("mean_speed_mps", "m/s", "mean", "Mean ego speed over the run.")
 def mean_speed_mps(ctx: MetricContext) -> tuple[float, bool]:
     v = ctx.steps["ego_speed_mps"].to_numpy()
-    return (float(np.nanmean(v)) if v.size else float("nan")), ctx.ego_id >= 0 and v.size > 0
+    v = v[np.isfinite(v)]
+    return (float(v.mean()) if v.size else float("nan")), ctx.ego_id >= 0 and v.size > 0

@@ -129,3 +129,29 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, bad: bytes) -> None:
     p.write_bytes(bad)
     with pytest.raises(SffauditError, match="bad.mcap"):
         audit_file(p, CONFIG)
+
+
+def test_audit_of_an_imported_sumo_drive_finds_the_collisions_sumo_reports(tmp_path: Path) -> None:
+    """A drive we did not record: the audit's own collision detection finds every collision
+    SUMO reported, at the same step (+-1), and nothing else beyond grazing contacts."""
+    from sffaudit.importers.sumo import import_sumo
+
+    fixtures = Path(__file__).resolve().parents[1] / "fixtures" / "sumo"
+    out = tmp_path / "sumo.mcap"
+    import_sumo(
+        fixtures / "fcd.xml.gz",
+        fixtures / "grid.net.xml",
+        out,
+        collisions_path=fixtures / "collisions.xml",
+        types_path=fixtures / "vtypes.xml",
+    )
+    result = audit_file(out, CONFIG)
+    assert result.log.meta.ego_id == -1
+    reported = [c for c in result.collisions if c["source"] in ("both", "log")]
+    assert len(reported) == 6
+    assert all(c["source"] == "both" for c in reported)  # geometry found each of them
+    extra = [c for c in result.collisions if c["source"] == "geometry"]
+    assert all(c["penetration_m"] < 0.2 for c in extra), extra
+    # Without an ego every pair is audited and blame is given per vehicle.
+    assert sum(result.summary["at_fault_by_actor"].values()) >= len(reported)
+    assert result.metrics["collisions"].value == len(result.collisions)

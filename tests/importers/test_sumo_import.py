@@ -12,7 +12,7 @@ from sumo_inputs import COLLISIONS, FCD, NET, VTYPES
 
 from sffaudit.errors import ConfigError, OutputExistsError
 from sffaudit.importers import SumoInputError, import_sumo, load_sumo
-from sffaudit.importers.box_overlap import all_pairs_overlap
+from sffaudit.audit.geometry import box_overlap_sat
 from sffaudit.importers.sumo_collisions import read_collisions
 from sffaudit.log.reader import read
 from sffaudit.log.types import ActorFlag, ActorKind, EventKind, LightState
@@ -105,8 +105,22 @@ def test_reported_collisions_are_box_overlaps(steps, drive) -> None:
     episodes: dict[tuple[int, int], list[int]] = {}
     worst_area: dict[tuple[int, int], float] = {}
     for s in steps:
-        i, j = all_pairs_overlap(s.states.corners)
-        c = s.states.corners
+        st = s.states
+        i, j = np.triu_indices(st.n, 1)
+        hit, _ = box_overlap_sat(
+            st.x[i],
+            st.y[i],
+            st.yaw[i],
+            st.length[i],
+            st.width[i],
+            st.x[j],
+            st.y[j],
+            st.yaw[j],
+            st.length[j],
+            st.width[j],
+        )
+        i, j = i[hit], j[hit]
+        c = st.corners
         for a, b in zip(i.tolist(), j.tolist(), strict=True):
             key = tuple(sorted((int(s.states.id[a]), int(s.states.id[b]))))
             episodes.setdefault(key, []).append(s.step)
