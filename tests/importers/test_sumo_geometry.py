@@ -6,8 +6,8 @@ import numpy as np
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from sffaudit.importers.box_overlap import all_pairs_overlap, boxes_overlap
+
 from sffaudit.importers.sumo_fcd import front_to_centre
 from sffaudit.log.types import ActorStates
 

@@ -10,9 +10,9 @@ import pytest
 import shapely
 from sumo_inputs import COLLISIONS, FCD, NET, VTYPES
 
+from sffaudit.audit.geometry import box_overlap_sat
 from sffaudit.errors import ConfigError, OutputExistsError
 from sffaudit.importers import SumoInputError, import_sumo, load_sumo
-from sffaudit.audit.geometry import box_overlap_sat
 from sffaudit.importers.sumo_collisions import read_collisions
 from sffaudit.log.reader import read
 from sffaudit.log.types import ActorFlag, ActorKind, EventKind, LightState
