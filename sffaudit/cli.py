@@ -157,6 +157,9 @@ def bench_table(
     predictor: Annotated[
         Path | None, typer.Option(help="Add an 'sff-predictor' row using this checkpoint.")
     ] = None,
+    predictor_iterations: Annotated[
+        int | None, typer.Option(help="Iterations of the sff-predictor row (default: all).")
+    ] = None,
 ) -> None:
     """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
     from sffaudit.bench.table import run_table
@@ -171,6 +174,7 @@ def bench_table(
         address=address,
         out_dir=out,
         predictor=str(predictor) if predictor else None,
+        predictor_iterations=predictor_iterations,
         echo=typer.echo,
     )
     typer.echo(result)

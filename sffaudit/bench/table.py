@@ -126,8 +126,11 @@ def make_units(
     levels: Sequence[str],
     runs_dir: Path,
     predictor: str | None = None,
+    predictor_iterations: int | None = None,
 ) -> list[WorkUnit]:
-    """The grid, validated. Ordered iteration-major so partial results cover every cell."""
+    """The grid, validated. Ordered iteration-major so partial results cover every cell.
+    The `sff-predictor` row runs only the first `predictor_iterations` iterations when given
+    (its policy costs ~30x more per step)."""
     known = set(POLICIES) | {"sff-predictor"}
     bad = [p for p in policies if p not in known]
     if bad:
@@ -137,11 +140,13 @@ def make_units(
         raise ConfigError(f"unknown aggression levels {bad}; choose from {list(LEVELS)}.")
     if iterations <= 0 or steps <= 0:
         raise ConfigError("--iterations and --steps must be positive.")
+    n_pred = iterations if predictor_iterations is None else min(predictor_iterations, iterations)
     return [
         WorkUnit(p, lv, i, steps, str(runs_dir), predictor)
         for i in range(iterations)
         for lv in levels
         for p in policies
+        if p != "sff-predictor" or i < n_pred
     ]
 
 
@@ -178,6 +183,7 @@ def run_table(
     address: str | None = None,
     out_dir: Path = Path("reports/bench"),
     predictor: str | None = None,
+    predictor_iterations: int | None = None,
     echo: Callable[[str], None] = print,
 ) -> str:
     """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
@@ -188,7 +194,9 @@ def run_table(
     if predictor and "sff-predictor" not in policies:
         policies.append("sff-predictor")
     out_dir = Path(out_dir)
-    units = make_units(iterations, steps, policies, list(levels), out_dir / "runs", predictor)
+    units = make_units(
+        iterations, steps, policies, list(levels), out_dir / "runs", predictor, predictor_iterations
+    )
     t0 = time.perf_counter()
     with progress_bar(len(units), "bench table") as advance:
         rows = execute(
