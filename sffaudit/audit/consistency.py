@@ -19,7 +19,6 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.log.reader import RunLog
-from sffaudit.sff import SffConfig
 
 
 def _close(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
@@ -108,12 +107,7 @@ def _sff_check(
 
 
 def check_consistency(
-    log: RunLog,
-    steps: pd.DataFrame,
-    pairs: pd.DataFrame,
-    sff_config: SffConfig,
-    ego_col: int,
-    tol: float = 0.05,
+    log: RunLog, steps: pd.DataFrame, ego_col: int, tol: float = 0.05
 ) -> dict[str, Any]:
     """Summary dict (n_compared, n_flagged per check, worst flagged steps) plus `per_step` (T,)
     bool: True where every applicable check passed."""

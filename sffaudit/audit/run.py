@@ -189,7 +189,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         )
     events = sorted(events + triggers, key=lambda e: (e["step"], e["kind"]))
     lap("collisions_blame_triggers")
-    consistency = check_consistency(log, steps, pairs, sff_config, ego_col)
+    consistency = check_consistency(log, steps, ego_col, tol=config.consistency_tol)
     steps["consistent"] = consistency.pop("per_step")
     lap("consistency")
     ctx = MetricContext(
