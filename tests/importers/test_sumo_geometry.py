@@ -1,4 +1,5 @@
-"""Front bumper + navigational angle -> box centre + yaw, and the SAT overlap helper."""
+"""Front bumper + navigational angle -> box centre + yaw, and the audit's box overlap test
+against shapely on rebuilt boxes."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import numpy as np
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from sffaudit.importers.box_overlap import all_pairs_overlap, boxes_overlap
 
+from sffaudit.audit.geometry import box_overlap_sat
 from sffaudit.importers.sumo_fcd import front_to_centre
 from sffaudit.log.types import ActorStates
 
@@ -34,26 +35,6 @@ def test_front_bumper_is_front_of_rebuilt_box() -> None:
     np.testing.assert_allclose(front, np.stack([fx, fy], axis=1), atol=1e-9)
 
 
-def _boxes(values: list[float]) -> ActorStates:
-    v = np.array(values).reshape(-1, 5)
-    n = v.shape[0]
-    z = np.zeros(n)
-    return ActorStates.from_arrays(
-        id=np.arange(n),
-        kind=z,
-        x=v[:, 0],
-        y=v[:, 1],
-        yaw=v[:, 2],
-        speed=z,
-        accel=z,
-        steer=z,
-        length=v[:, 3],
-        width=v[:, 4],
-        lane=z - 1,
-        flags=z,
-    )
-
-
 box = st.tuples(
     st.floats(-6, 6), st.floats(-6, 6), st.floats(-4, 4), st.floats(0.5, 8), st.floats(0.5, 3)
 )
@@ -62,36 +43,25 @@ box = st.tuples(
 @settings(max_examples=200, deadline=None)
 @given(st.lists(box, min_size=2, max_size=2))
 def test_sat_agrees_with_shapely(pair: list[tuple[float, ...]]) -> None:
-    s = _boxes([v for b in pair for v in b])
+    (xa, ya, ta, la, wa), (xb, yb, tb, lb, wb) = pair
+    s = ActorStates.from_arrays(
+        id=[0, 1],
+        kind=[0, 0],
+        x=[xa, xb],
+        y=[ya, yb],
+        yaw=[ta, tb],
+        speed=[0, 0],
+        accel=[0, 0],
+        steer=[0, 0],
+        length=[la, lb],
+        width=[wa, wb],
+        lane=[-1, -1],
+        flags=[0, 0],
+    )
     c = s.corners
     area = shapely.Polygon(c[0]).intersection(shapely.Polygon(c[1])).area
-    hit = bool(boxes_overlap(c[:1], c[1:])[0])
+    hit, _ = box_overlap_sat(*(np.array([v]) for v in (xa, ya, ta, la, wa, xb, yb, tb, lb, wb)))
     if area > 1e-6:
-        assert hit
-    if hit:
+        assert hit[0]
+    if hit[0]:
         assert area > 0.0 or shapely.Polygon(c[0]).distance(shapely.Polygon(c[1])) < 1e-9
-
-
-def test_all_pairs_finds_exactly_the_overlapping_pairs() -> None:
-    rng = np.random.default_rng(0)
-    n = 60
-    vals = np.column_stack(
-        [
-            rng.uniform(0, 40, n),
-            rng.uniform(0, 40, n),
-            rng.uniform(-np.pi, np.pi, n),
-            rng.uniform(3, 8, n),
-            rng.uniform(1.5, 2.5, n),
-        ]
-    )
-    s = _boxes(vals.ravel().tolist())
-    i, j = all_pairs_overlap(s.corners)
-    polys = [shapely.Polygon(c) for c in s.corners]
-    expected = {
-        (a, b)
-        for a in range(n)
-        for b in range(a + 1, n)
-        if polys[a].intersection(polys[b]).area > 1e-9
-    }
-    assert set(zip(i.tolist(), j.tolist(), strict=True)) == expected
-    assert len(expected) > 5
