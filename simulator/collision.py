@@ -12,8 +12,14 @@ import numpy as np
 from numba import njit
 
 
-def new_contacts(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, length: np.ndarray,
-                 width: np.ndarray, contact: np.ndarray) -> np.ndarray:
+def new_contacts(
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+    contact: np.ndarray,
+) -> np.ndarray:
     """(K, 2) int64 row pairs (i < j) whose boxes overlap now and did not at the last call;
     updates `contact` (N, N) bool in place. Boxes are centred at (x, y) [m] with heading yaw."""
     out = np.empty((4 * x.shape[0] + 4, 2), np.int64)
@@ -25,25 +31,38 @@ def boxes_overlap(x, y, yaw, length, width) -> np.ndarray:
     """(N, N) bool overlap matrix (diagonal False); for tests and one-off checks."""
     n = x.shape[0]
     contact = np.zeros((n, n), bool)
-    _kernel(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float),
-            np.asarray(length, float), np.asarray(width, float), contact,
-            np.empty((n * n + 1, 2), np.int64))
+    _kernel(
+        np.asarray(x, float),
+        np.asarray(y, float),
+        np.asarray(yaw, float),
+        np.asarray(length, float),
+        np.asarray(width, float),
+        contact,
+        np.empty((n * n + 1, 2), np.int64),
+    )
     return contact | contact.T
 
 
 @njit(cache=True)
 def _kernel(x, y, yaw, L, W, contact, out):
     n = x.shape[0]
+    radius = np.empty(n)
+    for i in range(n):
+        radius[i] = 0.5 * math.sqrt(L[i] ** 2 + W[i] ** 2)
     k = 0
     for i in range(n):
-        ci, si = math.cos(yaw[i]), math.sin(yaw[i])
-        ri = 0.5 * math.sqrt(L[i] ** 2 + W[i] ** 2)
+        ci = si = 0.0
+        have_i = False  # cos / sin of yaw[i], computed once a pair needs the narrow phase
+        ri = radius[i]
         for j in range(i + 1, n):
             dx = x[j] - x[i]
             dy = y[j] - y[i]
-            rj = 0.5 * math.sqrt(L[j] ** 2 + W[j] ** 2)
+            rj = radius[j]
             hit = False
             if dx * dx + dy * dy <= (ri + rj) ** 2:
+                if not have_i:
+                    ci, si = math.cos(yaw[i]), math.sin(yaw[i])
+                    have_i = True
                 cj, sj = math.cos(yaw[j]), math.sin(yaw[j])
                 hit = True
                 for ax_i in range(4):
@@ -60,9 +79,12 @@ def _kernel(x, y, yaw, L, W, contact, out):
                     if abs(dx * ax + dy * ay) > pi + pj:
                         hit = False
                         break
-            if hit and not contact[i, j] and k < out.shape[0]:
-                out[k, 0] = i
-                out[k, 1] = j
-                k += 1
-            contact[i, j] = hit
+            if hit:
+                if not contact[i, j] and k < out.shape[0]:
+                    out[k, 0] = i
+                    out[k, 1] = j
+                    k += 1
+                contact[i, j] = True
+            elif contact[i, j]:
+                contact[i, j] = False
     return k

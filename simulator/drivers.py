@@ -16,6 +16,11 @@ Per row, a priority cascade (CARLA-agent style) inside one numba kernel:
 Aggression draws are made per encounter from the uniforms `u` (N, 4) the caller draws from its
 seeded generator: u[:, 0] light decision, u[:, 1] random lane change, u[:, 2] forced lane change,
 u[:, 3] blind lane change.
+
+Entry points: `drive` (any rows of a `Scene`), `drive_one` (one row, arrays passed directly: the
+fast path of the ego policies); the world's step kernel calls `_drive_kernel` itself. The kernel
+skips work only where the full test would reject anyway (actors out of reach, off the path,
+away from the junction), so every entry gives the same result to the bit.
 """
 
 from __future__ import annotations
@@ -27,8 +32,9 @@ import numpy as np
 from numba import njit
 
 from sffaudit.log import ActorFlag, LightState
+from simulator import lanekernels
 from simulator.config import AggressionLevel, DriverParams
-from simulator.lanekernels import pose_at
+from simulator.lanekernels import point_at, watch_sources
 from simulator.state import REASON_COLLIDED, DriverState, Scene
 
 _F_COLLIDED = int(ActorFlag.COLLIDED)
@@ -52,47 +58,166 @@ class DriveOutput:
     binding_dist_m: np.ndarray
 
 
-def param_vector(p: DriverParams, aggression: AggressionLevel, dt_s: float,
-                 random_lane_changes: bool = True) -> np.ndarray:
+def param_vector(
+    p: DriverParams, aggression: AggressionLevel, dt_s: float, random_lane_changes: bool = True
+) -> np.ndarray:
     """Pack the driver parameters for the kernel (float64 vector)."""
-    return np.array([
-        p.idm_headway_s, p.idm_gap_m, p.idm_stop_gap_m, p.idm_delta, p.lookahead_m,
-        p.pursuit_gain_s, p.pursuit_min_m, p.lane_change_s,
-        p.p_random_lane_change if random_lane_changes else 0.0,
-        p.lane_change_safe_brake_mps2, p.junction_gap_s, p.junction_watch_m,
-        aggression.p_ignore_light, aggression.p_ignore_vehicles,
-        aggression.p_forced_lane_change if random_lane_changes else 0.0, dt_s,
-    ], dtype=np.float64)
+    return np.array(
+        [
+            p.idm_headway_s,
+            p.idm_gap_m,
+            p.idm_stop_gap_m,
+            p.idm_delta,
+            p.lookahead_m,
+            p.pursuit_gain_s,
+            p.pursuit_min_m,
+            p.lane_change_s,
+            p.p_random_lane_change if random_lane_changes else 0.0,
+            p.lane_change_safe_brake_mps2,
+            p.junction_gap_s,
+            p.junction_watch_m,
+            aggression.p_ignore_light,
+            aggression.p_ignore_vehicles,
+            aggression.p_forced_lane_change if random_lane_changes else 0.0,
+            dt_s,
+        ],
+        dtype=np.float64,
+    )
 
 
-def drive(scene: Scene, rows: np.ndarray, state: DriverState, params: np.ndarray,
-          u: np.ndarray) -> DriveOutput:
+def drive(
+    scene: Scene, rows: np.ndarray, state: DriverState, params: np.ndarray, u: np.ndarray
+) -> DriveOutput:
     """Controls for `rows` (M,) int64 of `scene`; updates `state` and `scene.flags` in place.
 
     params: `param_vector(...)`; u: (N, 4) uniforms in [0, 1) for the aggression draws.
     """
-    g = scene.geometry
     m = rows.shape[0]
     accel = np.zeros(m)
     steer = np.zeros(m)
     reason = np.zeros(m, np.int8)
     bind = np.full(m, -1, np.int64)
     bdist = np.zeros(m)
+    spec = np.stack(
+        [
+            scene.wheelbase,
+            scene.max_accel,
+            scene.comfort_brake,
+            scene.max_brake,
+            scene.max_steer,
+            scene.speed_factor,
+        ]
+    ).astype(np.float64)
     _drive_kernel(
-        rows.astype(np.int64), u, params,
-        g.pts, g.s, g.lane_start, g.length, g.width, g.speed_limit, g.left, g.right,
-        g.succ_start, g.succ, g.junction, g.stop_s, g.stop_signal, g.rank, g.conflict,
-        g.zone_in, g.zone_out, g.next_hop, g.toward,
-        scene.x, scene.y, scene.yaw, scene.speed, scene.length, scene.width, scene.wheelbase,
-        scene.max_accel, scene.comfort_brake, scene.max_brake, scene.max_steer,
-        scene.speed_factor, scene.lane, scene.s, scene.d, scene.next_conn, scene.prev_lane,
+        rows.astype(np.int64),
+        u,
+        params,
+        *scene.geometry.packed,
+        scene.x,
+        scene.y,
+        scene.yaw,
+        scene.speed,
+        scene.length,
+        scene.width,
+        spec,
+        scene.lane,
+        scene.s,
+        scene.d,
+        scene.next_conn,
+        scene.prev_lane,
         scene.flags,
         scene.light_state,
-        state.dest_lane, state.lc_target, state.lc_t, state.lc_d0, state.light_lane,
-        state.ignore_light, state.committed, state.ignore_vehicles,
-        accel, steer, reason, bind, bdist,
+        state.f,
+        state.i,
+        state.b,
+        accel,
+        steer,
+        reason,
+        bind,
+        bdist,
     )
     return DriveOutput(accel, steer, reason, bind, bdist)
+
+
+@njit(cache=True)
+def drive_one(
+    row,
+    u,
+    params,
+    lane_f,
+    lane_i,
+    rank,
+    lane_start,
+    pts,
+    vs,
+    conflict,
+    zones,
+    hops,
+    x,
+    y,
+    yaw,
+    v,
+    L,
+    W,
+    spec,
+    lane,
+    s,
+    d,
+    next_conn,
+    prev_lane,
+    flags,
+    light,
+    drv_f,
+    drv_i,
+    drv_b,
+):
+    """`drive` for a single row with the arrays passed directly (the ego policies' fast path):
+    geometry as `*LaneGeometry.packed`, spec (6, N) rows wheelbase, max_accel, comfort_brake,
+    max_brake, max_steer, speed_factor; driver state as `state.f, state.i, state.b`. Returns
+    (accel, steer, reason, binding_row, binding_dist_m)."""
+    rows = np.full(1, row, np.int64)
+    out_a = np.zeros(1)
+    out_steer = np.zeros(1)
+    out_reason = np.zeros(1, np.int8)
+    out_bind = np.full(1, -1, np.int64)
+    out_dist = np.zeros(1)
+    _drive_kernel(
+        rows,
+        u,
+        params,
+        lane_f,
+        lane_i,
+        rank,
+        lane_start,
+        pts,
+        vs,
+        conflict,
+        zones,
+        hops,
+        x,
+        y,
+        yaw,
+        v,
+        L,
+        W,
+        spec,
+        lane,
+        s,
+        d,
+        next_conn,
+        prev_lane,
+        flags,
+        light,
+        drv_f,
+        drv_i,
+        drv_b,
+        out_a,
+        out_steer,
+        out_reason,
+        out_bind,
+        out_dist,
+    )
+    return out_a[0], out_steer[0], out_reason[0], out_bind[0], out_dist[0]
 
 
 @njit(cache=True)
@@ -103,19 +228,91 @@ def _idm_term(v, dv, gap, amax, b, T, s0):
 
 
 @njit(cache=True)
-def _drive_kernel(rows, u, p,
-                  pts, vs, lane_start, length, lwidth, vlim, left, right, succ_start, succ,
-                  junction, stop_s, stop_signal, rank, conflict, zin, zout, next_hop, toward,
-                  x, y, yaw, v, L, W, wb, amax_a, bcomf_a, bmax_a, smax_a, vfac,
-                  lane, s, d, next_conn, prev_lane, flags, light,
-                  dest, lc_target, lc_t, lc_d0, light_lane, ignore_light, committed, ignore_veh,
-                  out_a, out_steer, out_reason, out_bind, out_dist):
+def _drive_kernel(
+    rows,
+    u,
+    p,
+    lane_f,
+    lane_i,
+    rank,
+    lane_start,
+    pts,
+    vs,
+    conflict,
+    zones,
+    hops,
+    x,
+    y,
+    yaw,
+    v,
+    L,
+    W,
+    spec,
+    lane,
+    s,
+    d,
+    next_conn,
+    prev_lane,
+    flags,
+    light,
+    drv_f,
+    drv_i,
+    drv_b,
+    out_a,
+    out_steer,
+    out_reason,
+    out_bind,
+    out_dist,
+):
+    length, lwidth, vlim, stop_s = lane_f[0], lane_f[1], lane_f[2], lane_f[3]
+    left, right, junction, stop_signal = lane_i[0], lane_i[1], lane_i[2], lane_i[3]
+    zin, zout = zones[0], zones[1]
+    next_hop, toward = hops[0], hops[1]
+    wb, amax_a, bcomf_a, bmax_a, smax_a, vfac = spec[0], spec[1], spec[2], spec[3], spec[4], spec[5]
+    lc_t, lc_d0 = drv_f[1], drv_f[2]
+    dest, lc_target, light_lane = drv_i[0], drv_i[1], drv_i[2]
+    ignore_light, committed, ignore_veh = drv_b[0], drv_b[1], drv_b[2]
     T, s0, s0_stop, delta, look = p[0], p[1], p[2], p[3], p[4]
     pp_gain, pp_min, lc_dur, p_rand, b_safe = p[5], p[6], p[7], p[8], p[9]
     gap_s, watch_m, p_ign_l, p_ign_v, p_forced, dt = p[10], p[11], p[12], p[13], p[14], p[15]
     n = x.shape[0]
     path_l = np.empty(_MAX_PATH, np.int64)
     path_d = np.empty(_MAX_PATH)
+    # Prefilters that only skip actors the full tests below would reject, so the result is
+    # the same: on_path[lane] == r + 1 marks the lanes of row r's path; bucket[J, :n_in[J]]
+    # lists, in row order, the actors inside junction J, just out of it or heading into it
+    # (lane, prev_lane, next_conn and s do not change during this call).
+    on_path = np.zeros(length.shape[0], np.int64)
+    near = np.empty(n, np.int64)
+    # cos / sin of each actor's yaw, computed once when first needed; half_diag: half the box
+    # diagonal, the largest lateral half extent a box can have at any heading
+    cos_yaw = np.empty(n)
+    sin_yaw = np.empty(n)
+    have_cs = np.zeros(n, np.bool_)
+    half_diag = np.empty(n)
+    for j in range(n):
+        half_diag[j] = 0.5 * math.sqrt(W[j] * W[j] + L[j] * L[j])
+    n_junctions = 1
+    for ln in range(junction.shape[0]):
+        n_junctions = max(n_junctions, junction[ln] + 1)
+    bucket = np.empty((n_junctions, n), np.int64)
+    n_in = np.zeros(n_junctions, np.int64)
+    for j in range(n):
+        jj = junction[lane[j]]
+        if jj >= 0:
+            bucket[jj, n_in[jj]] = j
+            n_in[jj] += 1
+            continue
+        if prev_lane[j] >= 0:
+            jj = junction[prev_lane[j]]
+            if jj >= 0:
+                bucket[jj, n_in[jj]] = j
+                n_in[jj] += 1
+        if next_conn[j] >= 0:
+            jn = junction[next_conn[j]]
+            if jn >= 0 and jn != jj:
+                bucket[jn, n_in[jn]] = j
+                n_in[jn] += 1
     for r in range(rows.shape[0]):
         i = rows[r]
         amax, bc, bm = amax_a[i], bcomf_a[i], bmax_a[i]
@@ -154,6 +351,8 @@ def _drive_kernel(rows, u, p,
             path_d[n_path] = path_d[n_path - 1] + length[cur]
             n_path += 1
             cur = nxt
+        for k in range(n_path):
+            on_path[path_l[k]] = r + 1
         v0 = max(vlim[ref] * vfac[i], 0.5)
         reason = 0
         # slower lanes ahead: v^2 <= v_lane^2 + 2 b dist
@@ -168,18 +367,28 @@ def _drive_kernel(rows, u, p,
         bind = -1
         bdist = 0.0
         # ---- vehicles on the path or in the corridor ahead
-        ci, si = math.cos(yaw[i]), math.sin(yaw[i])
+        if not have_cs[i]:
+            cos_yaw[i], sin_yaw[i] = math.cos(yaw[i]), math.sin(yaw[i])
+            have_cs[i] = True
+        ci, si = cos_yaw[i], sin_yaw[i]
         look2 = (look + 10.0) ** 2
+        # the actors within reach, in row order (a branch-free pass, then only those)
+        n_near = 0
         for j in range(n):
-            if j == i:
-                continue
             dx = x[j] - x[i]
             dy = y[j] - y[i]
-            if dx * dx + dy * dy > look2:
-                continue
+            near[n_near] = j
+            n_near += (not dx * dx + dy * dy > look2) & (j != i)
+        for q in range(n_near):
+            j = near[q]
+            dx = x[j] - x[i]
+            dy = y[j] - y[i]
             lj = lane[j]
             gap = 1e9
-            for k in range(n_path):
+            lt = lc_target[j]
+            for k in range(
+                n_path if on_path[lj] == r + 1 or (lt >= 0 and on_path[lt] == r + 1) else 0
+            ):
                 if lj == path_l[k] or (lc_target[j] == path_l[k] and lc_t[j] > 0.3):
                     dd = path_d[k] + s[j]
                     if k == 0 and lj != path_l[0]:
@@ -190,13 +399,24 @@ def _drive_kernel(rows, u, p,
             lon = dx * ci + dy * si
             if gap > 1e8 and 0.0 < lon < 25.0:
                 lat = -dx * si + dy * ci
-                cdy = math.cos(yaw[j] - yaw[i])
-                sdy = abs(math.sin(yaw[j] - yaw[i]))
-                half_j = 0.5 * W[j] * abs(cdy) + 0.5 * L[j] * sdy  # j's lateral half extent
-                if abs(lat) < 0.5 * W[i] + half_j + 0.3 and cdy > 0.3:
-                    gap = lon - 0.5 * L[i] - (0.5 * L[j] * abs(cdy) + 0.5 * W[j] * sdy)
+                # The exact test below needs cos / sin of the relative heading; skip it where it
+                # must fail: |lat| beyond any lateral extent j can have, or headings apart by
+                # clearly more than acos(0.3) (the margins are far above rounding error).
+                maybe = abs(lat) < 0.5 * W[i] + half_diag[j] + 0.3 + 1e-6
+                if maybe:
+                    if not have_cs[j]:
+                        cos_yaw[j], sin_yaw[j] = math.cos(yaw[j]), math.sin(yaw[j])
+                        have_cs[j] = True
+                    maybe = cos_yaw[j] * ci + sin_yaw[j] * si >= 0.3 - 1e-6
+                if maybe:
+                    cdy = math.cos(yaw[j] - yaw[i])
+                    sdy = abs(math.sin(yaw[j] - yaw[i]))
+                    half_j = 0.5 * W[j] * abs(cdy) + 0.5 * L[j] * sdy  # j's lateral half extent
+                    if abs(lat) < 0.5 * W[i] + half_j + 0.3 and cdy > 0.3:
+                        gap = lon - 0.5 * L[i] - (0.5 * L[j] * abs(cdy) + 0.5 * W[j] * sdy)
             if gap < look:
-                vj_along = v[j] * math.cos(yaw[j] - yaw[i])
+                # a standing leader: v * cos is a signed zero, which leaves the term unchanged
+                vj_along = 0.0 if v[j] == 0.0 else v[j] * math.cos(yaw[j] - yaw[i])
                 term = _idm_term(vi, vi - vj_along, gap, amax, bc, T, s0)
                 if term > best:
                     best = term
@@ -255,7 +475,8 @@ def _drive_kernel(rows, u, p,
                 jcx = x[i] + ci * max(d_entry, 0.0)
                 jcy = y[i] + si * max(d_entry, 0.0)
                 reach2 = (watch_m + 40.0) ** 2
-                for j in range(n):
+                for q in range(n_in[jc]):
+                    j = bucket[jc, q]
                     if j == i:
                         continue
                     if (x[j] - jcx) ** 2 + (y[j] - jcy) ** 2 > reach2:
@@ -265,8 +486,12 @@ def _drive_kernel(rows, u, p,
                     if junction[lj] == jc:
                         cj = lj
                         inside_j = True
-                    elif junction[lj] < 0 and prev_lane[j] >= 0 and \
-                            junction[prev_lane[j]] == jc and sj < L[j] + 1.0:
+                    elif (
+                        junction[lj] < 0
+                        and prev_lane[j] >= 0
+                        and junction[prev_lane[j]] == jc
+                        and sj < L[j] + 1.0
+                    ):
                         cj = prev_lane[j]  # just left the junction: its tail is still there
                         sj = sj + length[cj]
                         inside_j = True
@@ -324,8 +549,11 @@ def _drive_kernel(rows, u, p,
             if needed:
                 if 3.0 < s[i] < length[li] - 3.0:
                     tgt = nh
-            elif 10.0 < s[i] < length[li] - 30.0 and vi > 2.0 and \
-                    (u[i, 1] < p_rand or u[i, 2] < p_forced):
+            elif (
+                10.0 < s[i] < length[li] - 30.0
+                and vi > 2.0
+                and (u[i, 1] < p_rand or u[i, 2] < p_forced)
+            ):
                 side = left[li] if (u[i, 1] + u[i, 2]) * 1e4 % 2.0 < 1.0 else right[li]
                 tgt = side if side >= 0 else (left[li] if left[li] >= 0 else right[li])
             if tgt >= 0:
@@ -382,7 +610,8 @@ def _drive_kernel(rows, u, p,
                         bdist = dend
                         reason = 5
         # ---- longitudinal command
-        a = amax * (1.0 - (vi / v0) ** delta - best)
+        # at standstill (v / v0) ** delta is a signed zero for delta > 0: skip the pow call
+        a = amax * (1.0 - (0.0 if vi == 0.0 and delta > 0.0 else (vi / v0) ** delta) - best)
         out_a[r] = min(max(a, -bm), amax)
         out_reason[r] = reason
         out_bind[r] = bind
@@ -403,8 +632,9 @@ def _drive_kernel(rows, u, p,
                 st_s = length[st_lane]
                 break
             st_lane = nx
-        tx, ty, th = pose_at(pts, vs, lane_start, length, st_lane, st_s)
+        tx, ty, tdx, tdy = point_at(pts, vs, lane_start, length, st_lane, st_s)
         if lc_target[i] >= 0:
+            th = math.atan2(tdy, tdx)
             tau = min((lc_t[i] + ld / max(vi, 1.0)) / lc_dur, 1.0)
             off = lc_d0[i] * (1.0 - tau * tau * (3.0 - 2.0 * tau))
             tx -= off * math.sin(th)
@@ -416,3 +646,7 @@ def _drive_kernel(rows, u, p,
         dist_t = max(math.sqrt(ax_ * ax_ + ay_ * ay_), 1.0)
         delta_s = math.atan(2.0 * wb[i] * math.sin(alpha) / dist_t)
         out_steer[r] = min(max(delta_s, -smax_a[i]), smax_a[i])
+
+
+watch_sources(_drive_kernel, lanekernels)
+watch_sources(drive_one, lanekernels)

@@ -1,16 +1,20 @@
-"""numba helpers on the flat lane arrays of `LaneGeometry` (scalar, called inside kernels)."""
+"""numba helpers on the flat lane arrays of `LaneGeometry` (scalar, called inside kernels), and
+`watch_sources` for the on-disk cache of kernels that call kernels of other modules."""
 
 from __future__ import annotations
 
 import math
+import os
+from types import ModuleType
 
 import numpy as np
 from numba import njit
 
 
 @njit(cache=True)
-def pose_at(pts, vs, lane_start, length, lane, s):
-    """Centre-line (x, y, heading) at arc length s of lane (clipped to the lane)."""
+def point_at(pts, vs, lane_start, length, lane, s):
+    """Centre-line (x, y) at arc length s of lane (clipped to the lane), and the (dx, dy) of
+    the segment it lies on (its heading is atan2(dy, dx))."""
     lo = lane_start[lane]
     hi = lane_start[lane + 1] - 2  # last segment start
     if s < 0.0:
@@ -27,7 +31,14 @@ def pose_at(pts, vs, lane_start, length, lane, s):
     f = (s - vs[i]) / seg
     dx = pts[i + 1, 0] - pts[i, 0]
     dy = pts[i + 1, 1] - pts[i, 1]
-    return pts[i, 0] + f * dx, pts[i, 1] + f * dy, math.atan2(dy, dx)
+    return pts[i, 0] + f * dx, pts[i, 1] + f * dy, dx, dy
+
+
+@njit(cache=True)
+def pose_at(pts, vs, lane_start, length, lane, s):
+    """Centre-line (x, y, heading) at arc length s of lane (clipped to the lane)."""
+    x, y, dx, dy = point_at(pts, vs, lane_start, length, lane, s)
+    return x, y, math.atan2(dy, dx)
 
 
 @njit(cache=True)
@@ -81,3 +92,20 @@ def next_physical(succ_start, succ, cost, lane, dest):
 
 def as_f64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def watch_sources(dispatcher, *modules: ModuleType) -> None:
+    """Let numba's on-disk cache of `dispatcher` go stale when any of `modules` changes.
+
+    numba checks only the file that defines a cached function, so a kernel that calls kernels
+    of other modules would otherwise keep running its compiled copy of their old code after
+    they are edited. Call right after the definition, before the first call. Relies on numba
+    internals (checked with numba 0.6x); where they differ it does nothing."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+        return
+    stamps = []
+    for m in modules:
+        st = os.stat(m.__file__)
+        stamps.append((m.__name__, st.st_mtime, st.st_size))
+    cache_file._source_stamp = (cache_file._source_stamp, tuple(stamps))

@@ -54,39 +54,55 @@ class Scene:
     light_state: np.ndarray
 
 
-@dataclass(eq=False)
 class DriverState:
     """A driver's memory, rows = actors (N,); the driver kernel updates it in place.
 
-    dest_lane (int32) / dest_s [m]: destination; lc_target (int32, -1 none) lane being changed
-    to, lc_t [s] time into the change, lc_d0 [m] lateral offset from the target lane at its start;
-    light_lane (int32) approach lane of the last light decision, ignore_light / committed (bool)
-    that decision (run it / go on yellow); ignore_vehicles (bool) this lane change is blind.
+    Stored as three blocks so a kernel takes three arguments instead of nine (numba's call cost
+    grows with the argument count): `f` (3, N) float64 rows dest_s [m], lc_t [s], lc_d0 [m];
+    `i` (3, N) int32 rows dest_lane, lc_target, light_lane; `b` (3, N) bool rows ignore_light,
+    committed, ignore_vehicles. The named attributes are views of these rows:
+    dest_lane / dest_s: destination; lc_target (-1 none) lane being changed to, lc_t time into
+    the change, lc_d0 lateral offset from the target lane at its start; light_lane approach lane
+    of the last light decision, ignore_light / committed that decision (run it / go on yellow);
+    ignore_vehicles this lane change is blind.
     """
 
-    dest_lane: np.ndarray
-    dest_s: np.ndarray
-    lc_target: np.ndarray
-    lc_t: np.ndarray
-    lc_d0: np.ndarray
-    light_lane: np.ndarray
-    ignore_light: np.ndarray
-    committed: np.ndarray
-    ignore_vehicles: np.ndarray
+    __slots__ = (
+        "f",
+        "i",
+        "b",
+        "dest_s",
+        "lc_t",
+        "lc_d0",
+        "dest_lane",
+        "lc_target",
+        "light_lane",
+        "ignore_light",
+        "committed",
+        "ignore_vehicles",
+    )
+
+    def __init__(self, f: np.ndarray, i: np.ndarray, b: np.ndarray) -> None:
+        if f.shape[0] != 3 or i.shape != f.shape or b.shape != f.shape:
+            raise ValueError("DriverState blocks must be (3, N) each")
+        self.f = np.ascontiguousarray(f, dtype=np.float64)
+        self.i = np.ascontiguousarray(i, dtype=np.int32)
+        self.b = np.ascontiguousarray(b, dtype=np.bool_)
+        self.dest_s, self.lc_t, self.lc_d0 = self.f
+        self.dest_lane, self.lc_target, self.light_lane = self.i
+        self.ignore_light, self.committed, self.ignore_vehicles = self.b
+
+    def __getstate__(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.f, self.i, self.b  # copy / pickle: the blocks; the views are rebuilt
+
+    def __setstate__(self, state: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        self.__init__(*state)
 
     @classmethod
     def empty(cls, n: int) -> DriverState:
-        return cls(
-            dest_lane=np.zeros(n, np.int32),
-            dest_s=np.zeros(n),
-            lc_target=np.full(n, -1, np.int32),
-            lc_t=np.zeros(n),
-            lc_d0=np.zeros(n),
-            light_lane=np.full(n, -1, np.int32),
-            ignore_light=np.zeros(n, bool),
-            committed=np.zeros(n, bool),
-            ignore_vehicles=np.zeros(n, bool),
-        )
+        i = np.full((3, n), -1, np.int32)
+        i[0] = 0
+        return cls(np.zeros((3, n)), i, np.zeros((3, n), bool))
 
     def reset_rows(self, rows: np.ndarray) -> None:
         """Forget lane change and light decisions of `rows` (after a respawn)."""

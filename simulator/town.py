@@ -13,6 +13,8 @@ says 0 for north-south approaches and 1 for east-west ones.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -198,8 +200,12 @@ def build_town(cfg: TownConfig | None = None) -> RoadMap:
         junction=np.array([m["junction"] for m in meta], dtype=np.int32),
         turn=np.array([m["turn"] for m in meta], dtype=np.int8),
         stop_lane=np.array([ln for _, ln in stop_keys], dtype=np.int32),
-        stop_s=np.array([float(np.sum(np.linalg.norm(np.diff(lanes[ln], axis=0), axis=1)))
-                         for _, ln in stop_keys]),
+        stop_s=np.array(
+            [
+                float(np.sum(np.linalg.norm(np.diff(lanes[ln], axis=0), axis=1)))
+                for _, ln in stop_keys
+            ]
+        ),
         stop_signal=np.array([4 * J + a for (J, a, _k), _ in stop_keys], dtype=np.int32),
         signal_junction=np.repeat(np.arange(9, dtype=np.int32), 4),
         junction_center=centers,
@@ -210,6 +216,23 @@ def build_town(cfg: TownConfig | None = None) -> RoadMap:
 
 
 # ----------------------------------------------------------------------------- geometry
+class KernelGeometry(NamedTuple):
+    """`LaneGeometry` packed for the kernels (pass as `*packed`): lane_f (4, L) float64 rows
+    length, width, speed_limit, stop_s; lane_i (4, L) int32 rows left, right, junction,
+    stop_signal; rank (L,) int8; lane_start (L + 1,) int64; pts (P, 2); s (P,); conflict (L, L)
+    bool; zones (2, L, L) zone_in, zone_out [m]; hops (2, L, L) int32 next_hop, toward."""
+
+    lane_f: np.ndarray
+    lane_i: np.ndarray
+    rank: np.ndarray
+    lane_start: np.ndarray
+    pts: np.ndarray
+    s: np.ndarray
+    conflict: np.ndarray
+    zones: np.ndarray
+    hops: np.ndarray
+
+
 @dataclass(frozen=True, eq=False)
 class LaneGeometry:
     """Flat per-lane arrays for the simulation kernels, derived from a RoadMap.
@@ -261,19 +284,51 @@ class LaneGeometry:
         conflict, zin, zout = _conflicts(rm, conflict_dist_m)
         next_hop, cost = _routing(rm)
         return cls(
-            pts=np.ascontiguousarray(rm.points), s=np.ascontiguousarray(rm.s),
-            lane_start=rm.lane_start.astype(np.int64), length=rm.lane_length_m.copy(),
-            width=rm.width_m.astype(np.float64), speed_limit=rm.speed_limit_mps.astype(np.float64),
-            left=rm.left.astype(np.int32), right=rm.right.astype(np.int32),
-            succ_start=rm.succ_start.astype(np.int64), succ=rm.succ.astype(np.int32),
-            junction=rm.junction.astype(np.int32), stop_s=stop_s, stop_signal=stop_signal,
-            rank=rank, conflict=conflict, zone_in=zin, zone_out=zout, next_hop=next_hop,
-            route_cost_m=cost, toward=_toward(rm, cost),
+            pts=np.ascontiguousarray(rm.points),
+            s=np.ascontiguousarray(rm.s),
+            lane_start=rm.lane_start.astype(np.int64),
+            length=rm.lane_length_m.copy(),
+            width=rm.width_m.astype(np.float64),
+            speed_limit=rm.speed_limit_mps.astype(np.float64),
+            left=rm.left.astype(np.int32),
+            right=rm.right.astype(np.int32),
+            succ_start=rm.succ_start.astype(np.int64),
+            succ=rm.succ.astype(np.int32),
+            junction=rm.junction.astype(np.int32),
+            stop_s=stop_s,
+            stop_signal=stop_signal,
+            rank=rank,
+            conflict=conflict,
+            zone_in=zin,
+            zone_out=zout,
+            next_hop=next_hop,
+            route_cost_m=cost,
+            toward=_toward(rm, cost),
         )
 
     @property
     def n_lanes(self) -> int:
         return int(self.length.shape[0])
+
+    @cached_property
+    def packed(self) -> KernelGeometry:
+        """The arrays the numba kernels take, stacked into few arguments (numba's call cost
+        grows with the argument count). Built once; the geometry must not change afterwards."""
+        return KernelGeometry(
+            lane_f=np.ascontiguousarray(
+                np.stack([self.length, self.width, self.speed_limit, self.stop_s]), np.float64
+            ),
+            lane_i=np.ascontiguousarray(
+                np.stack([self.left, self.right, self.junction, self.stop_signal]), np.int32
+            ),
+            rank=np.ascontiguousarray(self.rank, np.int8),
+            lane_start=np.ascontiguousarray(self.lane_start, np.int64),
+            pts=np.ascontiguousarray(self.pts, np.float64),
+            s=np.ascontiguousarray(self.s, np.float64),
+            conflict=np.ascontiguousarray(self.conflict, np.bool_),
+            zones=np.ascontiguousarray(np.stack([self.zone_in, self.zone_out]), np.float64),
+            hops=np.ascontiguousarray(np.stack([self.next_hop, self.toward]), np.int32),
+        )
 
     def route(self, lane: int, dest_lane: int, max_len: int = 256) -> np.ndarray:
         """(R,) int32 lane sequence from `lane` to `dest_lane` inclusive (lane changes appear as
@@ -315,8 +370,9 @@ def _toward(rm: RoadMap, cost: np.ndarray) -> np.ndarray:
     return out
 
 
-def _conflicts(rm: RoadMap, thr_m: float, merge_dist_m: float = 6.0
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _conflicts(
+    rm: RoadMap, thr_m: float, merge_dist_m: float = 6.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Conflict matrix and zones between connectors of the same junction: pairs that come
     within `thr_m` of each other (within `merge_dist_m` if they exit onto the same road), except
     pairs leaving the same road, which run side by side or simply follow)."""
@@ -392,7 +448,11 @@ def strongly_connected(rm: RoadMap, with_lane_changes: bool = True) -> bool:
 
 
 def _routing_no_lc(rm: RoadMap) -> tuple[np.ndarray, np.ndarray]:
-    bare = RoadMap(**{**{f: getattr(rm, f) for f in rm.__dataclass_fields__},
-                      "left": np.full(rm.n_lanes, -1, dtype=np.int32),
-                      "right": np.full(rm.n_lanes, -1, dtype=np.int32)})
+    bare = RoadMap(
+        **{
+            **{f: getattr(rm, f) for f in rm.__dataclass_fields__},
+            "left": np.full(rm.n_lanes, -1, dtype=np.int32),
+            "right": np.full(rm.n_lanes, -1, dtype=np.int32),
+        }
+    )
     return _routing(bare)

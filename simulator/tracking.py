@@ -13,7 +13,8 @@ import numpy as np
 from numba import njit
 
 from sffaudit.log import LightState
-from simulator.lanekernels import project_local
+from simulator import lanekernels
+from simulator.lanekernels import project_local, watch_sources
 from simulator.town import LaneGeometry
 
 _RED = int(LightState.RED)
@@ -22,21 +23,82 @@ _RED = int(LightState.RED)
 EV_RED, EV_LANE_CHANGE, EV_ARRIVED, EV_STRAY = 1, 2, 4, 8
 
 
-def track(g: LaneGeometry, x, y, length, lane, s, d, dest_lane, dest_s, light_state,
-          next_conn, prev_lane, ev: np.ndarray, lc_from: np.ndarray) -> int:
+def track(
+    g: LaneGeometry,
+    x,
+    y,
+    length,
+    lane,
+    s,
+    d,
+    dest_lane,
+    dest_s,
+    light_state,
+    next_conn,
+    prev_lane,
+    ev: np.ndarray,
+    lc_from: np.ndarray,
+) -> int:
     """Update lane, s, d, next_conn, prev_lane (the lane before the last lane end), each (N,),
     in place, and fill ev (N,) uint8 with EV_* bits (front crossed a stop line on red, moved
     to a neighbour lane, arrived at its destination, left every lane) and lc_from (N,) int32
     with the lane left by a lane change. Returns the
     number of actors with any event."""
-    return _kernel(g.pts, g.s, g.lane_start, g.length, g.width, g.left, g.right, g.junction,
-                   g.stop_s, g.stop_signal, g.toward, x, y, length, lane, s, d, dest_lane,
-                   dest_s, light_state, next_conn, prev_lane, ev, lc_from)
+    return _kernel(
+        g.pts,
+        g.s,
+        g.lane_start,
+        g.length,
+        g.width,
+        g.left,
+        g.right,
+        g.junction,
+        g.stop_s,
+        g.stop_signal,
+        g.toward,
+        x,
+        y,
+        length,
+        lane,
+        s,
+        d,
+        dest_lane,
+        dest_s,
+        light_state,
+        next_conn,
+        prev_lane,
+        ev,
+        lc_from,
+    )
 
 
 @njit(cache=True)
-def _kernel(pts, vs, lane_start, length, width, left, right, junction, stop_s, stop_signal,
-            toward, x, y, L, lane, s, d, dest, dest_s, light, next_conn, prev_lane, ev, lc_from):
+def _kernel(
+    pts,
+    vs,
+    lane_start,
+    length,
+    width,
+    left,
+    right,
+    junction,
+    stop_s,
+    stop_signal,
+    toward,
+    x,
+    y,
+    L,
+    lane,
+    s,
+    d,
+    dest,
+    dest_s,
+    light,
+    next_conn,
+    prev_lane,
+    ev,
+    lc_from,
+):
     count = 0
     for i in range(x.shape[0]):
         e = 0
@@ -85,3 +147,6 @@ def _kernel(pts, vs, lane_start, length, width, left, right, junction, stop_s, s
         if e:
             count += 1
     return count
+
+
+watch_sources(_kernel, lanekernels)

@@ -1,30 +1,44 @@
 """The world: reset(seed) -> Observation, step(ego control) -> StepResult.
 
 Rows: row 0 is the ego (id 0, flag EGO, driven from outside), rows 1..n_npcs the NPCs (driven
-by `drivers.drive`). A step is act (drivers) -> integrate (bicycle) -> observe (localise,
-collide, events). A collided NPC stops and is replaced after `respawn_after_s` by a new actor
-(new id) at a free place; an ego collision ends the run. All randomness comes from generators
-spawned from the reset seed, so one seed gives bit-identical runs.
-"""
+by the NPC driver of `drivers`). A step is act (drivers) -> integrate (bicycle) -> observe
+(localise, collide, events). A collided NPC stops and is replaced after `respawn_after_s` by a
+new actor (new id) at a free place; an ego collision ends the run. All randomness comes from
+generators spawned from the reset seed, so one seed gives bit-identical runs.
+
+The numeric part of a step (drivers, bicycle, localisation, contacts, collision timers, lights)
+is one numba call, `_step_kernel`, on a few per-actor blocks; Python keeps the random draws, the
+events, respawns and the observation. An observation copies each block once and hands out
+views of the copies, so it never aliases what the world changes later."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from sffaudit.log import ActorFlag, ActorStates, Event, EventKind, TrafficLights
 from sffaudit.log.observation import Observation
-from simulator.collision import new_contacts
+from simulator import collision, drivers, dynamics, lanekernels, lights, tracking
+from simulator.collision import _kernel as _contacts_kernel
 from simulator.config import ScenarioConfig
-from simulator.drivers import drive, param_vector
+from simulator.drivers import _drive_kernel, param_vector
 from simulator.dynamics import bicycle_step_inplace
-from simulator.lights import LightTiming
-from simulator.state import DriverState, Scene
+from simulator.lanekernels import watch_sources
+from simulator.lights import LightTiming, _states
+from simulator.state import DriverState
 from simulator.town import LaneGeometry, build_town
-from simulator.tracking import EV_ARRIVED, EV_LANE_CHANGE, EV_RED, EV_STRAY, track
+from simulator.tracking import EV_ARRIVED, EV_LANE_CHANGE, EV_RED, EV_STRAY
+from simulator.tracking import _kernel as _track_kernel
 
 EGO_ROW = 0
+_F_COLLIDED = int(ActorFlag.COLLIDED)
+# The per-actor rows of the world's blocks `_f` (float64), `_spec` (float64) and `_i` (int32).
+_F_ROWS = ("x", "y", "yaw", "speed", "accel", "steer", "length", "width", "s", "d")
+_SPEC_ROWS = ("wheelbase", "max_accel", "comfort_brake", "max_brake", "max_steer", "speed_factor")
+_I_ROWS = ("lane", "next_conn", "prev_lane")
+_ROW_VIEWS = frozenset(_F_ROWS + _SPEC_ROWS + _I_ROWS)
 
 
 @dataclass(frozen=True)
@@ -45,7 +59,6 @@ class World:
         self._road_lanes = np.flatnonzero(self.road_map.junction < 0)
         self._specs = self.config.vehicle_specs()
         self._n = 1 + self.config.n_npcs
-        self._npc_rows = np.arange(1, self._n, dtype=np.int64)
         self._light_ids = np.arange(self.road_map.signal_junction.size, dtype=np.int32)
         self._step = -1
 
@@ -54,28 +67,32 @@ class World:
         """Start a new run; `reset_events` then holds the spawn events of all actors."""
         cfg = self.config
         ss = np.random.SeedSequence(int(seed))
-        r_light, r_spawn, r_drive = (np.random.default_rng(s) for s in ss.spawn(3))
-        self._rng_spawn, self._rng_drive = r_spawn, r_drive
+        # Four streams. The ego's destinations have their own, so every policy run on this seed
+        # is sent to the same sequence of destinations (the benchmark's paired design): NPC
+        # respawns and arrivals, which differ between policies, never shift the ego's draws.
+        r_light, r_spawn, r_drive, r_ego = (np.random.default_rng(s) for s in ss.spawn(4))
+        self._rng_spawn, self._rng_drive, self._rng_ego_route = r_spawn, r_drive, r_ego
         self._timing = LightTiming.draw(self.road_map, cfg.lights, r_light)
         n = self._n
         self._step = 0
         self._next_id = n
         self._done = False
-        z = np.zeros(n)
+        # Per-actor arrays are row views of three blocks: one copy of a block snapshots many of
+        # them, and the step kernel takes a block as one argument. `_f`: what an observation
+        # copies (the ActorStates floats, then lane s and d); `_spec`: blueprint limits in the
+        # order the driver kernel takes them; `_i`: lane, next connector, previous lane.
+        self._f = np.zeros((10, n))
+        self._spec = np.zeros((6, n))
+        self._i = np.full((3, n), -1, np.int32)
+        self._bind_rows()
+        self.lane[:] = 0
+        self.flags = np.zeros(n, np.uint32)
         self.id = np.arange(n, dtype=np.int64)
         self.kind = np.zeros(n, np.int8)
-        self.x, self.y, self.yaw, self.speed = z.copy(), z.copy(), z.copy(), z.copy()
-        self.accel, self.steer, self.s, self.d = z.copy(), z.copy(), z.copy(), z.copy()
-        self.length, self.width, self.wheelbase = z.copy(), z.copy(), z.copy()
-        self.max_accel, self.comfort_brake, self.max_brake = z.copy(), z.copy(), z.copy()
-        self.max_steer, self.speed_factor = z.copy(), z.copy()
-        self.collided_s = z.copy()
-        self.lane = np.zeros(n, np.int32)
-        self.next_conn = np.full(n, -1, np.int32)
-        self.prev_lane = np.full(n, -1, np.int32)
-        self.flags = np.zeros(n, np.uint32)
+        self.collided_s = np.zeros(n)
         self.driver = DriverState.empty(n)
         self.contact = np.zeros((n, n), bool)
+        self._pairs = np.empty((4 * n + 4, 2), np.int64)
         weights = np.array([b.spawn_weight for b in cfg.blueprints])
         choice = r_spawn.choice(len(cfg.blueprints), size=n - 1, p=weights / weights.sum())
         bps = [cfg.ego_blueprint] + [cfg.blueprints[c] for c in choice]
@@ -93,18 +110,31 @@ class World:
         self._ev = np.zeros(n, np.uint8)
         self._lc_from = np.full(n, -1, np.int32)
         self._n_collided = 0
-        self._scene = Scene(self.geometry, self.x, self.y, self.yaw, self.speed, self.length,
-                            self.width, self.wheelbase, self.max_accel, self.comfort_brake,
-                            self.max_brake, self.max_steer, self.speed_factor, self.lane, self.s,
-                            self.d, self.next_conn, self.prev_lane, self.flags,
-                            self._light_state)
         self._route_cache = (-1, -1, np.zeros(0, np.int32))
         return self._observe()
 
+    def _bind_rows(self) -> None:
+        """Name the rows of the blocks (`self.x` is `self._f[0]`, ...)."""
+        for names, block in ((_F_ROWS, self._f), (_SPEC_ROWS, self._spec), (_I_ROWS, self._i)):
+            for name, row in zip(names, block, strict=True):
+                setattr(self, name, row)
+
+    def __getstate__(self) -> dict:
+        # copy / pickle would turn the row views into independent arrays: keep the blocks only
+        return {k: v for k, v in self.__dict__.items() if k not in _ROW_VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "_f" in state:
+            self._bind_rows()
+
     def _set_blueprint(self, row: int, bp) -> None:
         self.kind[row] = int(bp.kind)
-        self.length[row], self.width[row], self.wheelbase[row] = bp.length_m, bp.width_m, \
-            bp.wheelbase_m
+        self.length[row], self.width[row], self.wheelbase[row] = (
+            bp.length_m,
+            bp.width_m,
+            bp.wheelbase_m,
+        )
         self.max_accel[row], self.comfort_brake[row] = bp.max_accel_mps2, bp.comfort_brake_mps2
         self.max_brake[row], self.max_steer[row] = bp.max_brake_mps2, bp.max_steer_rad
         self.speed_factor[row] = bp.speed_factor
@@ -135,10 +165,19 @@ class World:
         return False
 
     def _new_destination(self, rows: np.ndarray) -> None:
+        """Draw a destination for each of `rows`: the ego from its own stream, NPCs from the
+        spawn stream."""
+        is_ego = rows == EGO_ROW
+        if is_ego.any():
+            self._draw_destination(rows[is_ego], self._rng_ego_route)
+        if not is_ego.all():
+            self._draw_destination(rows[~is_ego], self._rng_spawn)
+
+    def _draw_destination(self, rows: np.ndarray, rng: np.random.Generator) -> None:
         g = self.geometry
-        lanes = self._rng_spawn.choice(self._road_lanes, size=(rows.size, 2))
+        lanes = rng.choice(self._road_lanes, size=(rows.size, 2))
         lanes = np.where(lanes[:, 0] == self.lane[rows], lanes[:, 1], lanes[:, 0])
-        frac = self._rng_spawn.uniform(0.0, 1.0, size=rows.size)
+        frac = rng.uniform(0.0, 1.0, size=rows.size)
         self.driver.dest_lane[rows] = lanes
         self.driver.dest_s[rows] = 5.0 + frac * np.maximum(g.length[lanes] - 10.0, 0.0)
 
@@ -147,56 +186,73 @@ class World:
         """Advance every actor by dt_s; the ego takes the given controls."""
         if self._step < 0:
             raise RuntimeError("World.step called before World.reset")
-        cfg, g = self.config, self.geometry
+        cfg = self.config
         dt = cfg.dt_s
         u = self._rng_drive.random((self._n, 4))
-        out = drive(self._scene, self._npc_rows, self.driver, self._params, u)
-        a_cmd = np.empty(self._n)
-        st_cmd = np.empty(self._n)
-        a_cmd[1:], st_cmd[1:] = out.accel, out.steer
-        a_cmd[0], st_cmd[0] = float(ego_accel_mps2), float(ego_steer_rad)
-        lights_seen = self._light_state
-        bicycle_step_inplace(self.x, self.y, self.yaw, self.speed, self.accel, self.steer,
-                             a_cmd, st_cmd, self.wheelbase, self.max_accel, self.max_brake,
-                             self.max_steer, dt)
+        tm = self._timing
+        tracking_collided = self._n_collided != 0
+        n_ev, n_pairs, n_hit, n_due = _step_kernel(
+            u,
+            self._params,
+            *self.geometry.packed,
+            self._f,
+            self._spec,
+            self._i,
+            self.flags,
+            self.collided_s,
+            self.driver.f,
+            self.driver.i,
+            self.driver.b,
+            self.contact,
+            self._pairs,
+            self._ev,
+            self._lc_from,
+            self._light_state,
+            float(ego_accel_mps2),
+            float(ego_steer_rad),
+            dt,
+            float((self._step + 1) * dt),
+            tm.offset_s,
+            tm.cycle_s,
+            tm.green_start_s,
+            tm.green_s,
+            float(tm.yellow_s),
+            float(cfg.respawn_after_s),
+            tracking_collided,
+        )
         self._step += 1
-        ev, lc_from = self._ev, self._lc_from
-        n_ev = track(g, self.x, self.y, self.length, self.lane, self.s, self.d,
-                     self.driver.dest_lane, self.driver.dest_s, lights_seen, self.next_conn,
-                     self.prev_lane, ev, lc_from)
-        pairs = new_contacts(self.x, self.y, self.yaw, self.length, self.width, self.contact)
         events: list[Event] = []
         if n_ev:
-            self._track_events(ev, lc_from, events)
-        collided = np.uint32(ActorFlag.COLLIDED)
-        for i, j in pairs:
-            events.append(self._event(EventKind.COLLISION, int(i), other=int(j)))
-            self.flags[[i, j]] |= collided
-            self._n_collided = -1
+            self._track_events(self._ev, self._lc_from, events)
+        for k in range(n_pairs):
+            i, j = int(self._pairs[k, 0]), int(self._pairs[k, 1])
+            events.append(self._event(EventKind.COLLISION, i, other=j))
             if i == EGO_ROW:
                 self._done = True
-        if self._n_collided:
-            hit = (self.flags & collided) != 0
-            self.collided_s[hit] += dt
+        if n_due:
+            hit = (self.flags & np.uint32(_F_COLLIDED)) != 0
             self._respawn(np.flatnonzero(hit & (self.collided_s > cfg.respawn_after_s)), events)
-            self._n_collided = int(np.count_nonzero((self.flags & collided) != 0))
-        self._light_state[:] = self._timing.states(self._step * dt)
+            self._n_collided = int(np.count_nonzero((self.flags & np.uint32(_F_COLLIDED)) != 0))
+        elif tracking_collided or n_pairs:
+            self._n_collided = n_hit
         return StepResult(self._observe(), tuple(events), self._done)
 
     def _track_events(self, ev: np.ndarray, lc_from: np.ndarray, events: list[Event]) -> None:
         for r in np.flatnonzero(ev & EV_RED):
             events.append(self._event(EventKind.RED_LIGHT, r, detail=f"lane {self.lane[r]}"))
         for r in np.flatnonzero(ev & EV_LANE_CHANGE):
-            events.append(self._event(EventKind.LANE_CHANGE, r,
-                                      detail=f"{lc_from[r]}->{self.lane[r]}"))
+            events.append(
+                self._event(EventKind.LANE_CHANGE, r, detail=f"{lc_from[r]}->{self.lane[r]}")
+            )
         stray = np.flatnonzero(ev & EV_STRAY)
         if stray.size:
             self._relocalise(stray)
         arrived = np.flatnonzero(ev & EV_ARRIVED)
         if arrived.size:
             if arrived[0] == EGO_ROW:
-                events.append(self._event(EventKind.ARRIVAL, EGO_ROW,
-                                          detail=f"lane {self.lane[EGO_ROW]}"))
+                events.append(
+                    self._event(EventKind.ARRIVAL, EGO_ROW, detail=f"lane {self.lane[EGO_ROW]}")
+                )
             self._new_destination(arrived)
 
     def _respawn(self, rows: np.ndarray, events: list[Event]) -> None:
@@ -226,9 +282,16 @@ class World:
         self.lane[rows[ok]], self.s[rows[ok]], self.d[rows[ok]] = lane[ok], s[ok], d[ok]
 
     def _event(self, kind: EventKind, row, other: int = -1, detail: str = "") -> Event:
-        return Event(step=self._step, t_s=self._step * self.config.dt_s, kind=kind,
-                     actor=int(self.id[row]), other=int(self.id[other]) if other >= 0 else -1,
-                     x=float(self.x[row]), y=float(self.y[row]), detail=detail)
+        return Event(
+            step=self._step,
+            t_s=self._step * self.config.dt_s,
+            kind=kind,
+            actor=int(self.id[row]),
+            other=int(self.id[other]) if other >= 0 else -1,
+            x=float(self.x[row]),
+            y=float(self.y[row]),
+            detail=detail,
+        )
 
     # ------------------------------------------------------------------ observe
     def ego_route(self) -> np.ndarray:
@@ -239,20 +302,209 @@ class World:
 
     def states(self) -> ActorStates:
         """A copy of the current states of all actors."""
-        return ActorStates(self.id.copy(), self.kind.copy(), self.x.copy(), self.y.copy(),
-                           self.yaw.copy(), self.speed.copy(), self.accel.copy(),
-                           self.steer.copy(), self.length.copy(), self.width.copy(),
-                           self.lane.copy(), self.flags.copy())
+        return self._snapshot()[0]
+
+    def _snapshot(self) -> tuple[ActorStates, np.ndarray, np.ndarray]:
+        """Copies of the states, of the (s, d) rows and of the int rows (one copy per block;
+        the returned arrays are views of these copies, so they never alias the world)."""
+        f = self._f.copy()
+        i = self._i.copy()
+        x, y, yaw, speed, accel, steer, length, width, _, _ = f
+        states = ActorStates(
+            self.id.copy(),
+            self.kind.copy(),
+            x,
+            y,
+            yaw,
+            speed,
+            accel,
+            steer,
+            length,
+            width,
+            i[0],
+            self.flags.copy(),
+        )
+        return states, f, i
 
     def _observe(self) -> Observation:
         dt = self.config.dt_s
+        states, f, i = self._snapshot()
+        drv = self.driver
         return Observation(
-            step=self._step, t_s=self._step * dt, dt_s=dt, states=self.states(),
+            step=self._step,
+            t_s=self._step * dt,
+            dt_s=dt,
+            states=states,
             ego_index=EGO_ROW,
             lights=TrafficLights(self._light_ids, self._light_state.copy()),
-            road_map=self.road_map, route_lanes=self.ego_route(),
-            destination=(int(self.driver.dest_lane[EGO_ROW]),
-                         float(self.driver.dest_s[EGO_ROW])),
-            vehicle_specs=self._specs, lane_s_m=self.s.copy(), lane_offset_m=self.d.copy(),
-            next_connector=self.next_conn.copy(), previous_lane=self.prev_lane.copy(),
+            road_map=self.road_map,
+            route_lanes=self.ego_route(),
+            destination=(int(drv.dest_lane[EGO_ROW]), float(drv.dest_s[EGO_ROW])),
+            vehicle_specs=self._specs,
+            lane_s_m=f[8],
+            lane_offset_m=f[9],
+            next_connector=i[1],
+            previous_lane=i[2],
         )
+
+
+@njit(cache=True)
+def _step_kernel(
+    u,
+    params,
+    lane_f,
+    lane_i,
+    rank,
+    lane_start,
+    pts,
+    vs,
+    conflict,
+    zones,
+    hops,
+    F,
+    spec,
+    I,
+    flags,
+    collided_s,
+    drv_f,
+    drv_i,
+    drv_b,
+    contact,
+    pairs,
+    ev,
+    lc_from,
+    light,
+    ego_accel,
+    ego_steer,
+    dt,
+    t_next,
+    offset,
+    cycle,
+    green_start,
+    green,
+    yellow,
+    respawn_after_s,
+    tracking_collided,
+):
+    """One world step in one call: drive the NPC rows, integrate every row, localise, find new
+    contacts and flag them, count time since collision, then the lights at t_next (in place).
+
+    Geometry as `*LaneGeometry.packed`; F (10, N) / spec (6, N) / I (3, N) the world's blocks
+    (`_F_ROWS`, `_SPEC_ROWS`, `_I_ROWS`), flags (N,) uint32, collided_s (N,) [s]; the driver
+    state blocks; contact (N, N) bool; pairs (K, 2) int64 out; ev (N,) uint8 / lc_from (N,)
+    int32 out (see `tracking`); light (G,) int8, read by the drivers and the localisation and
+    then set to the states at t_next [s] from the `LightTiming` arrays.
+
+    Returns (number of actors with tracking events, number of new contact pairs in `pairs`,
+    number of collided actors, number of those due for a respawn)."""
+    n = F.shape[1]
+    x, y, yaw, v, accel, steer, L, W, s, d = (
+        F[0],
+        F[1],
+        F[2],
+        F[3],
+        F[4],
+        F[5],
+        F[6],
+        F[7],
+        F[8],
+        F[9],
+    )
+    lane, next_conn, prev_lane = I[0], I[1], I[2]
+    rows = np.arange(1, n)
+    m = n - 1
+    out_a = np.zeros(m)
+    out_steer = np.zeros(m)
+    out_reason = np.zeros(m, np.int8)
+    out_bind = np.full(m, -1, np.int64)
+    out_dist = np.zeros(m)
+    _drive_kernel(
+        rows,
+        u,
+        params,
+        lane_f,
+        lane_i,
+        rank,
+        lane_start,
+        pts,
+        vs,
+        conflict,
+        zones,
+        hops,
+        x,
+        y,
+        yaw,
+        v,
+        L,
+        W,
+        spec,
+        lane,
+        s,
+        d,
+        next_conn,
+        prev_lane,
+        flags,
+        light,
+        drv_f,
+        drv_i,
+        drv_b,
+        out_a,
+        out_steer,
+        out_reason,
+        out_bind,
+        out_dist,
+    )
+    a_cmd = np.empty(n)
+    st_cmd = np.empty(n)
+    a_cmd[0] = ego_accel
+    st_cmd[0] = ego_steer
+    for r in range(m):
+        a_cmd[r + 1] = out_a[r]
+        st_cmd[r + 1] = out_steer[r]
+    bicycle_step_inplace(
+        x, y, yaw, v, accel, steer, a_cmd, st_cmd, spec[0], spec[1], spec[3], spec[4], dt
+    )
+    n_ev = _track_kernel(
+        pts,
+        vs,
+        lane_start,
+        lane_f[0],
+        lane_f[1],
+        lane_i[0],
+        lane_i[1],
+        lane_i[2],
+        lane_f[3],
+        lane_i[3],
+        hops[1],
+        x,
+        y,
+        L,
+        lane,
+        s,
+        d,
+        drv_i[0],
+        drv_f[0],
+        light,
+        next_conn,
+        prev_lane,
+        ev,
+        lc_from,
+    )
+    n_pairs = _contacts_kernel(x, y, yaw, L, W, contact, pairs)
+    for k in range(n_pairs):
+        flags[pairs[k, 0]] |= _F_COLLIDED
+        flags[pairs[k, 1]] |= _F_COLLIDED
+    n_hit = 0
+    n_due = 0
+    if tracking_collided or n_pairs > 0:
+        for i in range(n):
+            if flags[i] & _F_COLLIDED:
+                collided_s[i] += dt
+                n_hit += 1
+                if collided_s[i] > respawn_after_s:
+                    n_due += 1
+    _states(t_next, offset, cycle, green_start, green, yellow, light)
+    return n_ev, n_pairs, n_hit, n_due
+
+
+watch_sources(_step_kernel, drivers, tracking, collision, lights, dynamics, lanekernels)

@@ -7,6 +7,7 @@ the separating-axis test only on the candidates.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from sffaudit.log.types import StateSeries
 
@@ -46,21 +47,51 @@ def box_overlap_sat(
     return pen > 0, pen
 
 
+@njit(cache=True)
+def _circle_pairs(x, y, r, valid, out_row, out_a, out_b):
+    """Fill (or, with empty outputs, only count) the pair-steps whose bounding circles
+    overlap, ordered by step, then a, then b > a. Returns the count."""
+    T, N = x.shape
+    fill = out_row.shape[0] > 0
+    k = 0
+    for t in range(T):
+        for i in range(N):
+            if not valid[t, i]:
+                continue
+            xi, yi, ri = x[t, i], y[t, i], r[t, i]
+            for j in range(i + 1, N):
+                if not valid[t, j]:
+                    continue
+                dx, dy, rr = xi - x[t, j], yi - y[t, j], ri + r[t, j]
+                if dx * dx + dy * dy < rr * rr:
+                    if fill:
+                        out_row[k], out_a[k], out_b[k] = t, i, j
+                    k += 1
+    return k
+
+
+def broad_phase_pairs(
+    x: np.ndarray, y: np.ndarray, length: np.ndarray, width: np.ndarray, valid: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Candidate pair-steps of (T, N) boxes [m]: valid pairs whose circumscribed circles
+    overlap. Returns (row, a, b), each (K,) int64, a < b, ordered by row, a, b."""
+    r = 0.5 * np.hypot(length, width)
+    args = [np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, r)]
+    ok = np.ascontiguousarray(valid, dtype=np.bool_)
+    empty = np.zeros(0, np.int64)
+    n = _circle_pairs(*args, ok, empty, empty, empty)
+    rows, a, b = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+    _circle_pairs(*args, ok, rows, a, b)
+    return rows, a, b
+
+
 def detect_contacts(series: StateSeries, min_penetration_m: float = 0.0) -> dict[str, np.ndarray]:
     """All overlapping pairs at every step.
 
     Returns flat arrays over detected pair-steps: row (index into the series' time axis), a, b
     (column indices, a < b), penetration_m. Cost: O(T N^2) cheap circle tests, SAT on candidates.
     """
-    T, N = series.valid.shape
-    iu, ju = np.triu_indices(N, k=1)
-    r = 0.5 * np.hypot(series.length, series.width)  # (T, N) circumradius
-    dx = series.x[:, iu] - series.x[:, ju]
-    dy = series.y[:, iu] - series.y[:, ju]
-    both = series.valid[:, iu] & series.valid[:, ju]
-    near = both & (dx * dx + dy * dy < (r[:, iu] + r[:, ju]) ** 2)
-    rows, p = np.nonzero(near)
-    a, b = iu[p], ju[p]
+    rows, a, b = broad_phase_pairs(series.x, series.y, series.length, series.width, series.valid)
     hit, pen = box_overlap_sat(
         series.x[rows, a],
         series.y[rows, a],

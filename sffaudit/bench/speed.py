@@ -68,7 +68,8 @@ def policy_cost_us(
 
 def recording_steps_per_second(path: Path, steps: int = 5000, seed: int = 0) -> float:
     """World steps/s with every step written to MCAP (states, lights, events), timing only the
-    loop: the ego holds still (no policy cost) and the world keeps stepping after a collision."""
+    loop after 50 warm-up steps: the ego holds still (no policy cost) and the world keeps
+    stepping after a collision."""
     from sffaudit.log import SCHEMA_VERSION, Decision, RunMeta
     from sffaudit.log.writer import RunWriter
     from sffaudit.record import scenario_config
@@ -91,10 +92,13 @@ def recording_steps_per_second(path: Path, steps: int = 5000, seed: int = 0) -> 
         {},
         "bench",
     )
+    warmup = 50  # load the numba kernels first, as world_steps_per_second does
     with RunWriter(path, meta, world.road_map, force=True) as writer:
         events: list = []
         t0 = time.perf_counter()
-        for k in range(steps):
+        for k in range(warmup + steps):
+            if k == warmup:
+                t0 = time.perf_counter()
             writer.write_step(
                 k, obs.t_s, obs.states, obs.lights, Decision(k, "hold", 0.0, 0.0, 0.0, 0.0), events
             )

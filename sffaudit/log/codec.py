@@ -1,10 +1,13 @@
-"""Protobuf codecs between the data-contract types and the recording's messages.
+"""Codecs between the data-contract types and the recording's protobuf messages.
 
 Encoders turn one step's `ActorStates` / `TrafficLights` / `Decision` / `Event` into the bytes of
-one MCAP message. Decoders take every payload of one channel at once and return whole-run
-columns: the payloads are joined and parsed as a single `*Batch` message (protobuf appends
-repeated fields when messages are concatenated, see sffaudit.proto), then each column becomes a
-numpy array with one conversion. That is about 10x faster than parsing message by message.
+one MCAP message; the hot ones write the wire format directly (wire.py, the same bytes protobuf
+writes) and keep a protobuf `*_pb` twin as reference and fallback. Decoders take every payload
+of one channel at once and return whole-run columns: states and decisions through wire.py's
+scanners, else (and for lights) the payloads are joined and parsed as a single `*Batch` message
+(protobuf appends repeated fields when messages are concatenated, see sffaudit.proto) and each
+column becomes a numpy array with one conversion; logs that do not fit that (other writers)
+are parsed message by message.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import pandas as pd
 from google.protobuf.message import DecodeError
 
 from sffaudit.errors import InvalidStateError, LogFormatError
+from sffaudit.log import wire
 from sffaudit.log.proto import sffaudit_pb2 as pb
 from sffaudit.log.types import ActorStates, Decision, Event, TrafficLights
 
@@ -56,14 +60,50 @@ EVENT_COLUMNS = ("step", "t_s", "kind", "actor", "other", "x", "y", "detail")
 
 
 # ----------------------------------------------------------------------------- encoders
+# The wire-format encoders (wire.py) write the bytes protobuf would; the `*_pb` functions are
+# that protobuf reference (tests/log/test_wire_encoding.py), and the fallback for inputs the
+# fast path does not take (non-canonical dtypes, non-finite values, lists).
 def encode_states(step: int, t_s: float, states: ActorStates) -> bytes:
     """One `/sim/state` payload: `sffaudit.ActorStates` with N rows.
 
     Raises `InvalidStateError` (naming the step) if a float column holds NaN/inf.
     """
+    fast = wire.states_bytes(int(step), float(t_s), states)
+    return fast if fast is not None else encode_states_pb(step, t_s, states)
+
+
+def encode_states_and_lights(
+    step: int, t_s: float, states: ActorStates, lights: TrafficLights | None
+) -> tuple[bytes, bytes | None]:
+    """`encode_states` and, when `lights` is given, `encode_lights` of one step in one call
+    (one numba dispatch: the recording's hot path). Raises as `encode_states`."""
+    state, light = wire.step_bytes(int(step), float(t_s), states, lights)
+    if state is None:
+        state = encode_states_pb(step, t_s, states)
+    if light is None and lights is not None:
+        light = encode_lights_pb(step, t_s, lights)
+    return state, light
+
+
+def encode_lights(step: int, t_s: float, lights: TrafficLights) -> bytes:
+    """One `/sim/lights` payload: `sffaudit.TrafficLights` with G signal groups."""
+    fast = wire.lights_bytes(int(step), float(t_s), lights)
+    return fast if fast is not None else encode_lights_pb(step, t_s, lights)
+
+
+def encode_decision(decision: Decision, t_s: float) -> bytes:
+    """One `/ego/decision` payload. Map keys are serialised sorted (deterministic bytes)."""
+    return wire.decision_bytes(decision, t_s)
+
+
+def encode_states_pb(step: int, t_s: float, states: ActorStates) -> bytes:
+    """`encode_states` through protobuf (the reference)."""
     cols = {f: getattr(states, f).tolist() for f in STATE_COLUMNS}
-    # One Python sum over the float columns finds any NaN/inf cheaply; validate() names it.
-    if not math.isfinite(sum(sum(cols[f]) for f in FLOAT_STATE_COLUMNS)):
+    # One Python sum over the float columns finds any NaN/inf cheaply (it can also overflow,
+    # hence the exact check); validate() names the value.
+    if not math.isfinite(sum(sum(cols[f]) for f in FLOAT_STATE_COLUMNS)) and not all(
+        math.isfinite(v) for f in FLOAT_STATE_COLUMNS for v in cols[f]
+    ):
         try:
             states.validate()
         except InvalidStateError as exc:
@@ -72,8 +112,8 @@ def encode_states(step: int, t_s: float, states: ActorStates) -> bytes:
     return msg.SerializeToString(deterministic=True)
 
 
-def encode_lights(step: int, t_s: float, lights: TrafficLights) -> bytes:
-    """One `/sim/lights` payload: `sffaudit.TrafficLights` with G signal groups."""
+def encode_lights_pb(step: int, t_s: float, lights: TrafficLights) -> bytes:
+    """`encode_lights` through protobuf (the reference)."""
     ids = np.asarray(lights.ids).tolist()
     msg = pb.TrafficLights(
         step=int(step),
@@ -85,8 +125,8 @@ def encode_lights(step: int, t_s: float, lights: TrafficLights) -> bytes:
     return msg.SerializeToString(deterministic=True)
 
 
-def encode_decision(decision: Decision, t_s: float) -> bytes:
-    """One `/ego/decision` payload. Map keys are serialised sorted (deterministic bytes)."""
+def encode_decision_pb(decision: Decision, t_s: float) -> bytes:
+    """`encode_decision` through protobuf (the reference)."""
     force = [float(v) for v in decision.force]
     if len(force) != 4:
         raise ValueError(f"Decision.force must have 4 components, got {len(force)}.")
@@ -147,7 +187,11 @@ def decode_states(payloads: Sequence[bytes], what: str) -> dict[str, np.ndarray]
     `what` names the file and channel in error messages.
     """
     t = len(payloads)
-    batch = _parse(pb.ActorStatesBatch, b"".join(payloads), what)
+    joined = b"".join(payloads)
+    fast = wire.scan_states(joined, t)
+    if fast is not None:
+        return fast
+    batch = _parse(pb.ActorStatesBatch, joined, what)
     if not _batch_ok(batch, t, ("step", "t_s", "n"), STATE_COLUMNS):
         # Written by a tool that omits `n` or zero scalars: parse message by message.
         msgs = [_parse(pb.ActorStates, p, what) for p in payloads]
@@ -203,6 +247,9 @@ def decode_lights(payloads: Sequence[bytes], what: str) -> dict[str, np.ndarray]
 def decode_decisions(payloads: Sequence[bytes], what: str) -> pd.DataFrame:
     """All `/ego/decision` payloads -> one row per decision (`DECISION_COLUMNS` plus one
     `term.<name>` column per terms key, NaN where a decision lacks that term)."""
+    fast = wire.scan_decisions(list(payloads))
+    if fast is not None:
+        return pd.DataFrame(fast)
     rows: dict[str, list[Any]] = {c: [] for c in DECISION_COLUMNS}
     terms: list[dict[str, float]] = []
     for p in payloads:

@@ -3,8 +3,9 @@
 The file is read into memory once and walked record by record in file order (`_scan`). The same
 pass reads a complete file and one cut short by a hard kill: it opens every chunk (decompress,
 CRC check) and stops at the footer or at the first record that runs past the end of the file,
-so a truncated file yields every whole chunk before the cut. Every length allocated for is
-bounded by the file size. Each channel's payloads are then decoded at once (`codec`).
+so a truncated file yields every whole chunk before the cut (inside a chunk, one numba kernel
+walks the record headers: mcap_scan). Every length allocated for is bounded by the file size.
+Each channel's payloads are then decoded at once (`codec`).
 Every problem a user can meet raises a `LogFormatError` / `InputFileError` naming the file.
 """
 
@@ -28,7 +29,7 @@ from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema, Statistics
 
 from sffaudit.errors import InputFileError, LogFormatError, TruncatedLogError
-from sffaudit.log import codec
+from sffaudit.log import codec, mcap_scan
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import SCHEMA_VERSION, LightState, RunMeta, StateSeries
 from sffaudit.log.writer import (
@@ -43,7 +44,6 @@ from sffaudit.log.writer import (
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _REC = struct.Struct("<BQ")  # opcode, record length
-_MSG = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
 _SLACK_BYTES = 16 << 20
 _MAX_RATIO = 64  # a chunk may inflate to at most this many times the file size (+ slack)
 _MAX_CELLS = 200_000_000  # T * N cap of the dense state arrays
@@ -156,32 +156,48 @@ def _open_chunk(body: bytes, limit: int, where: str) -> bytes:
 
 
 def _walk_records(data: bytes, scan: _Scan, where: str) -> None:
-    """Schema, Channel and Message records in `data` (a chunk's inside) -> `scan`."""
-    pos, end = 0, len(data)
-    while pos < end:
-        if pos + 9 > end:
-            raise LogFormatError(f"{where}: a chunk ends inside a record header.")
-        opcode, length = _REC.unpack_from(data, pos)
-        start, stop = pos + 9, pos + 9 + length
-        if stop > end:
-            raise LogFormatError(f"{where}: a record inside a chunk runs past the chunk.")
-        if opcode == Opcode.MESSAGE:
-            if length < _MSG.size:
-                raise LogFormatError(f"{where}: a message record is too short.")
-            channel_id = _MSG.unpack_from(data, start)[0]
-            box = scan.messages.get(channel_id)
-            if box is None:
-                if channel_id not in scan.channels:
-                    raise LogFormatError(f"{where}: a message names unknown channel {channel_id}.")
-                box = scan.messages[channel_id] = []
-            box.append(data[start + _MSG.size : stop])
-        elif opcode == Opcode.SCHEMA:
-            schema = _record(Schema, data[start:stop])
-            scan.schemas[schema.id] = schema
-        elif opcode == Opcode.CHANNEL:
-            channel = _record(Channel, data[start:stop])
-            scan.channels[channel.id] = channel
-        pos = stop
+    """Schema, Channel and Message records in `data` (a chunk's inside) -> `scan`, in order."""
+    status, opcode, start, stop, channel = mcap_scan.chunk_records(data)
+    others = np.flatnonzero(opcode != Opcode.MESSAGE).tolist()
+    first = 0
+    for r in [*others, opcode.shape[0]]:  # runs of messages between the other records
+        if r > first:
+            _add_messages(data, scan, where, start[first:r], stop[first:r], channel[first:r])
+        if r < opcode.shape[0]:
+            body = data[int(start[r]) : int(stop[r])]
+            if opcode[r] == Opcode.SCHEMA:
+                schema = _record(Schema, body)
+                scan.schemas[schema.id] = schema
+            elif opcode[r] == Opcode.CHANNEL:
+                ch = _record(Channel, body)
+                scan.channels[ch.id] = ch
+        first = r + 1
+    if status == mcap_scan.CUT_IN_HEADER:
+        raise LogFormatError(f"{where}: a chunk ends inside a record header.")
+    if status == mcap_scan.RUNS_PAST:
+        raise LogFormatError(f"{where}: a record inside a chunk runs past the chunk.")
+    if status == mcap_scan.SHORT_MESSAGE:
+        raise LogFormatError(f"{where}: a message record is too short.")
+
+
+def _add_messages(
+    data: bytes, scan: _Scan, where: str, start: np.ndarray, stop: np.ndarray, channel: np.ndarray
+) -> None:
+    """A run of message records (body spans, channel ids) -> payload lists per channel."""
+    ids = np.unique(channel).tolist()
+    unknown = [c for c in ids if c not in scan.messages and c not in scan.channels]
+    if unknown:
+        c = int(channel[np.isin(channel, unknown)][0])
+        raise LogFormatError(f"{where}: a message names unknown channel {c}.")
+    payload_start = start + mcap_scan.MESSAGE_HEADER_BYTES
+    for c in ids:
+        box = scan.messages.setdefault(c, [])
+        if len(ids) == 1:
+            spans = zip(payload_start.tolist(), stop.tolist(), strict=True)
+        else:
+            pick = channel == c
+            spans = zip(payload_start[pick].tolist(), stop[pick].tolist(), strict=True)
+        box.extend([data[a:b] for a, b in spans])
 
 
 def _scan(data: bytes, where: str) -> _Scan:
@@ -310,6 +326,24 @@ def _topic_payloads(
     return payloads, schemas
 
 
+def _unique_ints(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(np.unique(a), index of each element of `a` in it), faster than np.unique's own: a
+    lookup table when the values span a small range (actor and signal ids), else a sort."""
+    if a.shape[0] == 0:
+        return np.unique(a), np.zeros(0, dtype=np.intp)
+    lo, hi = int(a.min()), int(a.max())
+    if hi - lo <= 4 * a.shape[0] + 1024:
+        shifted = a - lo
+        present = np.bincount(shifted)
+        ids = np.flatnonzero(present)
+        lut = np.zeros(present.shape[0], dtype=np.intp)
+        lut[ids] = np.arange(ids.shape[0])
+        return (ids + lo).astype(a.dtype), lut[shifted]
+    s = np.sort(a)
+    ids = s[np.concatenate(([True], s[1:] != s[:-1]))]
+    return ids, np.searchsorted(ids, a)
+
+
 def _state_series(cols: dict[str, np.ndarray], where: str) -> StateSeries:
     """Flat per-message columns -> (T, N) arrays with a valid mask, columns sorted by id."""
     steps, counts = cols["step"], cols["n"]
@@ -328,24 +362,23 @@ def _state_series(cols: dict[str, np.ndarray], where: str) -> StateSeries:
                 f"{where}: /sim/state holds a non-finite {f!r} for actor {int(cols['id'][i])} "
                 f"at step {int(steps[row])}; the log cannot be audited."
             )
-    ids = np.unique(cols["id"])
+    ids, col = _unique_ints(cols["id"])
     n = ids.shape[0]
     if t * n > _MAX_CELLS:
         raise LogFormatError(f"{where}: /sim/state has {t} steps x {n} actors, too many to load.")
-    row = np.repeat(np.arange(t), counts)
-    col = np.searchsorted(ids, cols["id"])
-    flat = row * max(n, 1) + col
-    if np.unique(flat).shape[0] != flat.shape[0]:
+    flat = np.repeat(np.arange(t) * n, counts) + col  # cell (row, col) of each value
+    valid = np.zeros(t * n, dtype=bool)
+    valid[flat] = True
+    if np.count_nonzero(valid) != flat.shape[0]:  # two rows landed on one cell
         raise LogFormatError(f"{where}: /sim/state lists an actor twice in one step.")
-    valid = np.zeros((t, n), dtype=bool)
-    valid[row, col] = True
     dense: dict[str, np.ndarray] = {}
     for f in codec.STATE_COLUMNS:
         if f == "id":
             continue
-        a = np.zeros((t, n), dtype=cols[f].dtype)
-        a[row, col] = cols[f]
-        dense[f] = a
+        a = np.zeros(t * n, dtype=cols[f].dtype)
+        a[flat] = cols[f]
+        dense[f] = a.reshape(t, n)
+    valid = valid.reshape(t, n)
     return StateSeries(steps=steps, t_s=cols["t_s"], ids=ids, valid=valid, **dense)
 
 
@@ -356,7 +389,7 @@ def _lights(
     off = np.int8(LightState.OFF)
     if cols is None or cols["ids"].shape[0] == 0:
         return np.zeros(0, dtype=np.int32), np.full((steps.shape[0], 0), off, dtype=np.int8)
-    ids = np.unique(cols["ids"])
+    ids, col = _unique_ints(cols["ids"])
     out = np.full((steps.shape[0], ids.shape[0]), off, dtype=np.int8)
     t = steps.shape[0]
     msg_row = np.searchsorted(steps, cols["step"])
@@ -366,7 +399,7 @@ def _lights(
         known = np.zeros(cols["step"].shape[0], dtype=bool)
     row = np.repeat(np.where(known, msg_row, -1), cols["n"])
     keep = row >= 0
-    out[row[keep], np.searchsorted(ids, cols["ids"][keep])] = cols["states"][keep]
+    out[row[keep], col[keep]] = cols["states"][keep]
     return ids, out
 
 

@@ -1,5 +1,8 @@
 """RunWriter: one run -> one MCAP file (zstd chunks, protobuf messages).
 
+Payloads come from codec.py (wire-format encoders that write protobuf's bytes), records from
+mcap_fast.McapWriter (byte-identical to mcap's own Writer, a few us per message).
+
 Layout: header, metadata `run` (RunMeta JSON), attachment `town.json` (RoadMap JSON), then the
 chunks of `/sim/state`, `/sim/lights`, `/ego/decision`, `/sim/events` (and optional viz
 channels), then metadata `run_end` and the summary. The file is written in place, chunk by
@@ -20,10 +23,10 @@ import numpy as np
 from google.protobuf.descriptor import FileDescriptor
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from google.protobuf.message import Message as ProtoMessage
-from mcap.writer import CompressionType, Writer
 
 from sffaudit.errors import ConfigError, OutputExistsError
 from sffaudit.log import codec
+from sffaudit.log.mcap_fast import McapWriter
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import (
     SCHEMA_VERSION,
@@ -142,7 +145,7 @@ class RunWriter:
         town_json = dumps_json(road_map.to_json_dict(), "road map (town.json)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression="zstd")
         self._mcap.start(profile=MCAP_PROFILE, library=MCAP_LIBRARY)
         self._mcap.add_metadata(RUN_METADATA, {"json": meta_json})
         self._mcap.add_attachment(
@@ -154,7 +157,7 @@ class RunWriter:
         )
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
-        self._counts: dict[str, int] = {}
+        self._counts: dict[int, int] = {}  # channel id -> messages written (the next sequence)
         self._core_ids = tuple(
             self._channel(topic, getattr(codec.pb, name)) for topic, name in _CORE_CHANNELS
         )
@@ -179,23 +182,19 @@ class RunWriter:
             topic=topic, message_encoding="protobuf", schema_id=schema_id
         )
         self._channels[topic] = (channel_id, name)
-        self._counts[topic] = 0
+        self._counts[channel_id] = 0
         return channel_id
 
-    def _add(self, topic: str, channel_id: int, log_time_ns: int, data: bytes) -> None:
-        seq = self._counts[topic]
-        self._mcap.add_message(
-            channel_id=channel_id,
-            log_time=log_time_ns,
-            data=data,
-            publish_time=log_time_ns,
-            sequence=seq & 0xFFFFFFFF,
-        )
-        self._counts[topic] = seq + 1
+    def _add(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
+        """One message; publish time = log time, sequence = per-channel count (mod 2^32)."""
+        seq = self._counts[channel_id]
+        self._mcap.add_message(channel_id, log_time_ns, data, log_time_ns, seq & 0xFFFFFFFF)
+        self._counts[channel_id] = seq + 1
 
     def message_count(self, topic: str) -> int:
         """Messages written so far on `topic` (0 if the channel does not exist)."""
-        return self._counts.get(topic, 0)
+        known = self._channels.get(topic)
+        return 0 if known is None else self._counts[known[0]]
 
     # ------------------------------------------------------------------ writing
     def write_step(
@@ -209,21 +208,27 @@ class RunWriter:
     ) -> None:
         """Write one step: `/sim/state` always; lights, decision and events when given.
 
-        Steps must increase. Raises `InvalidStateError` if a state value is NaN/inf.
+        Steps must increase. Raises `InvalidStateError` if a state value is NaN/inf. Every
+        message of the step is encoded before the first is written, so a step that raises
+        leaves nothing in the file.
         """
         self._check_open()
         step = int(step)
         if self._last_step is not None and step <= self._last_step:
             raise ValueError(f"step {step} does not follow step {self._last_step}")
-        t_ns = _ns(float(t_s))
+        t_s = float(t_s)
+        t_ns = _ns(t_s)
         state_ch, lights_ch, decision_ch, events_ch = self._core_ids
-        self._add(STATE_TOPIC, state_ch, t_ns, codec.encode_states(step, t_s, states))
-        if lights is not None:
-            self._add(LIGHTS_TOPIC, lights_ch, t_ns, codec.encode_lights(step, t_s, lights))
-        if decision is not None:
-            self._add(DECISION_TOPIC, decision_ch, t_ns, codec.encode_decision(decision, t_s))
-        for ev in events:
-            self._add(EVENTS_TOPIC, events_ch, _ns(float(ev.t_s)), codec.encode_event(ev))
+        state, light = codec.encode_states_and_lights(step, t_s, states, lights)
+        choice = None if decision is None else codec.encode_decision(decision, t_s)
+        happened = [(_ns(float(ev.t_s)), codec.encode_event(ev)) for ev in events]
+        self._add(state_ch, t_ns, state)
+        if light is not None:
+            self._add(lights_ch, t_ns, light)
+        if choice is not None:
+            self._add(decision_ch, t_ns, choice)
+        for ev_ns, payload in happened:
+            self._add(events_ch, ev_ns, payload)
         self._last_step = step
         self.steps_written += 1
 
@@ -237,9 +242,7 @@ class RunWriter:
         if not self.viz and (topic.startswith("/viz/") or topic == TF_TOPIC):
             return
         channel_id = self._channel(topic, type(message))
-        self._add(
-            topic, channel_id, int(log_time_ns), message.SerializeToString(deterministic=True)
-        )
+        self._add(channel_id, int(log_time_ns), message.SerializeToString(deterministic=True))
 
     def _check_open(self) -> None:
         if self._closed:

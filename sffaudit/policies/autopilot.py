@@ -12,7 +12,7 @@ import numpy as np
 from sffaudit.log import ActorKind, Decision
 from sffaudit.policies.base import Observation
 from simulator.config import AggressionLevel, DriverParams
-from simulator.drivers import drive, param_vector
+from simulator.drivers import drive_one, param_vector
 from simulator.state import (
     REASON_CURVE,
     REASON_FOLLOW,
@@ -22,9 +22,16 @@ from simulator.state import (
     REASON_YELLOW,
     REASON_YIELD,
     DriverState,
-    Scene,
 )
 from simulator.town import LaneGeometry
+
+_SPEC_FIELDS = (
+    "wheelbase_m",
+    "max_accel_mps2",
+    "comfort_brake_mps2",
+    "max_brake_mps2",
+    "max_steer_rad",
+)
 
 
 class AutopilotPolicy:
@@ -35,57 +42,92 @@ class AutopilotPolicy:
     def __init__(self, driver: DriverParams | None = None) -> None:
         self.driver = driver or DriverParams()
         self._geometry: LaneGeometry | None = None
-        self._map_id = -1
+        self._road_map = None
         self._state: DriverState | None = None
 
     def reset(self, obs: Observation) -> None:
-        if self._geometry is None or self._map_id != id(obs.road_map):
+        if self._geometry is None or self._road_map is not obs.road_map:
             self._geometry = LaneGeometry.from_road_map(obs.road_map)
-            self._map_id = id(obs.road_map)
-        self._params = param_vector(self.driver, AggressionLevel.named("no"), obs.dt_s,
-                                    random_lane_changes=False)
-        self._state = DriverState.empty(obs.states.n)
-
-    def _scene(self, obs: Observation) -> Scene:
-        st = obs.states
-        specs = obs.vehicle_specs
-        kinds = sorted(int(k) for k in specs)
-        table = np.array([[specs[str(k)][f] for f in (
-            "wheelbase_m", "max_accel_mps2", "comfort_brake_mps2", "max_brake_mps2",
-            "max_steer_rad")] for k in kinds])
-        lut = np.zeros(max(kinds) + 1, dtype=np.int64)
-        lut[kinds] = np.arange(len(kinds))
-        p = table[lut[np.clip(st.kind.astype(np.int64), 0, max(kinds))]]
-        return Scene(
-            self._geometry, st.x, st.y, st.yaw, st.speed, st.length, st.width,
-            np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
-            np.ascontiguousarray(p[:, 2]), np.ascontiguousarray(p[:, 3]),
-            np.ascontiguousarray(p[:, 4]), np.ones(st.n), st.lane.astype(np.int32),
-            obs.lane_s_m.astype(np.float64), obs.lane_offset_m.astype(np.float64),
-            obs.next_connector.astype(np.int32), obs.previous_lane.astype(np.int32),
-            st.flags.copy(), obs.lights.state,
+            self._road_map = obs.road_map
+        self._params = param_vector(
+            self.driver, AggressionLevel.named("no"), obs.dt_s, random_lane_changes=False
         )
+        n = obs.states.n
+        self._state = DriverState.empty(n)
+        self._u = np.ones((n, 4))  # no aggression: every draw says "obey"
+        self._flags = np.zeros(n, np.uint32)  # the kernel writes the ego's flags: a scratch copy
+        self._specs = None
+        self._kinds = b""
+        self._spec = np.zeros((6, n))
+
+    def _spec_rows(self, obs: Observation) -> np.ndarray:
+        """(6, N) wheelbase, max accel, comfort brake, max brake, max steer, speed factor (1) of
+        every actor from its kind; rebuilt only when the kinds or the specs change."""
+        kinds_now = obs.states.kind.tobytes()
+        if obs.vehicle_specs is not self._specs or kinds_now != self._kinds:
+            specs = obs.vehicle_specs
+            kinds = sorted(int(k) for k in specs)
+            table = np.array([[specs[str(k)][f] for f in _SPEC_FIELDS] for k in kinds])
+            lut = np.zeros(max(kinds) + 1, dtype=np.int64)
+            lut[kinds] = np.arange(len(kinds))
+            p = table[lut[np.clip(obs.states.kind.astype(np.int64), 0, max(kinds))]]
+            self._spec = np.ascontiguousarray(np.vstack([p.T, np.ones((1, p.shape[0]))]))
+            self._specs, self._kinds = specs, kinds_now
+        return self._spec
 
     def decide(self, obs: Observation) -> Decision:
         if self._state is None or self._state.dest_lane.shape[0] != obs.states.n:
             self.reset(obs)
         state = self._state
+        st = obs.states
         e = obs.ego_index
         if obs.route_lanes.size:
             state.dest_lane[e] = int(obs.route_lanes[-1])
         state.dest_s[e] = float(obs.destination[1])
-        u = np.ones((obs.states.n, 4))
-        out = drive(self._scene(obs), np.array([e], dtype=np.int64), state, self._params, u)
-        a, steer = float(out.accel[0]), float(out.steer[0])
-        reason, row = int(out.reason[0]), int(out.binding_row[0])
-        dist = float(out.binding_dist_m[0])
-        actor = int(obs.states.id[row]) if row >= 0 else -1
+        flags = self._flags
+        np.copyto(flags, st.flags, casting="unsafe")
+        f64, i32 = np.float64, np.int32
+        a, steer, reason, row, dist = drive_one(
+            e,
+            self._u,
+            self._params,
+            *self._geometry.packed,
+            st.x,
+            st.y,
+            st.yaw,
+            st.speed,
+            st.length,
+            st.width,
+            self._spec_rows(obs),
+            _c(st.lane, i32),
+            _c(obs.lane_s_m, f64),
+            _c(obs.lane_offset_m, f64),
+            _c(obs.next_connector, i32),
+            _c(obs.previous_lane, i32),
+            flags,
+            obs.lights.state,
+            state.f,
+            state.i,
+            state.b,
+        )
+        a, steer, reason, row, dist = float(a), float(steer), int(reason), int(row), float(dist)
+        actor = int(st.id[row]) if row >= 0 else -1
         return Decision(
-            step=obs.step, policy=self.name, nominal_accel_mps2=a, nominal_steer_rad=steer,
-            accel_mps2=a, steer_rad=steer, binding_actor=actor,
+            step=obs.step,
+            policy=self.name,
+            nominal_accel_mps2=a,
+            nominal_steer_rad=steer,
+            accel_mps2=a,
+            steer_rad=steer,
+            binding_actor=actor,
             rationale=_rationale(obs, reason, row, dist),
             terms={"reason_code": float(reason), "binding_distance_m": dist},
         )
+
+
+def _c(a: np.ndarray, dtype) -> np.ndarray:
+    """`a` itself when it already is a contiguous array of `dtype`, else a converted copy."""
+    return np.ascontiguousarray(a, dtype=dtype)
 
 
 def _rationale(obs: Observation, reason: int, row: int, dist: float) -> str:

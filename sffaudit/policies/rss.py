@@ -17,11 +17,12 @@ from typing import Any
 import numpy as np
 
 from sffaudit.log import ActorKind, Decision
+from sffaudit.rss import kernels as kn
 from sffaudit.rss.check import (
     RssChecker,
     RssResult,
     binding_rows,
-    standing_dynamics_matrix,
+    dynamics_vector,
 )
 from sffaudit.rss.constellation import NOT_RELEVANT, TYPE_NAMES
 from sffaudit.rss.dynamics import RssDynamics, ego_vehicle_dynamics, other_vehicle_dynamics
@@ -79,9 +80,23 @@ def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResul
     cons = cons.take(cons.type != NOT_RELEVANT)
     st, e = obs.states, obs.ego_index
     o = cons.object_index
-    other = standing_dynamics_matrix(checker.other_dyn, st.speed[o])
+    # (M, 10) others' dynamics, accel max 0 for those standing (check.standing_dynamics_matrix)
+    other = np.repeat(_dynamics_row(checker.other_dyn)[None, :], o.shape[0], axis=0)
+    other[np.abs(st.speed[o]) < 0.01, kn.ACC] = 0.0
     res = checker.check(cons, int(obs.step), other)
     return res, np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e])
+
+
+_ROWS: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
+    """`dynamics_vector(dyn)`, cached per dynamics object (it is built every step)."""
+    hit = _ROWS.get(id(dyn))
+    if hit is None or hit[0] is not dyn:
+        hit = (dyn, dynamics_vector(dyn))
+        _ROWS[id(dyn)] = hit
+    return hit[1]
 
 
 def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) -> Decision:
@@ -125,8 +140,7 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
             lat_current_m=float(res.lat_current_m_of(row)),
             binding_dangerous=float(bool(res.dangerous[row])),
         )
-        idx = obs.states.index_of(binding)
-        kind = ActorKind(int(obs.states.kind[idx])).name.lower().replace("_", " ")
+        kind = _kind_name(int(obs.states.kind[obs.states.index_of(binding)]))
         what = ", ".join(parts) if parts else "no override needed yet"
         if res.dangerous[row]:
             rationale = (
@@ -156,6 +170,15 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
     )
 
 
+_KIND_NAMES = {int(k): k.name.lower().replace("_", " ") for k in ActorKind}
+
+
+def _kind_name(kind: int) -> str:
+    """'sedan', 'fire engine', ... of an ActorKind value."""
+    name = _KIND_NAMES.get(kind)
+    return name if name is not None else ActorKind(kind).name  # raises for unknown kinds
+
+
 def _lateral_drift(obs: Any) -> float:
     """The ego's lateral speed towards the left of its lane [m/s], from its yaw relative to the
     lane heading at its localisation (the heading of the lane segment holding lane_s_m)."""
@@ -167,6 +190,6 @@ def _lateral_drift(obs: Any) -> float:
     lo, hi = int(rm.lane_start[lane]), int(rm.lane_start[lane + 1])
     i = lo + int(np.searchsorted(rm.s[lo:hi], obs.lane_s_m[ego], side="right")) - 1
     i = min(max(i, lo), hi - 2)
-    seg = rm.points[i + 1] - rm.points[i]
-    rel = float(obs.states.yaw[ego]) - math.atan2(seg[1], seg[0])
+    (x0, y0), (x1, y1) = rm.points[i].tolist(), rm.points[i + 1].tolist()
+    rel = float(obs.states.yaw[ego]) - math.atan2(y1 - y0, x1 - x0)
     return float(obs.states.speed[ego]) * math.sin((rel + math.pi) % (2 * math.pi) - math.pi)

@@ -14,8 +14,9 @@ import numpy as np
 from sffaudit.log import RoadMap
 
 
-def pursuit_point(road_map: RoadMap, lanes: np.ndarray, lane: int, s_m: float
-                  ) -> tuple[float, float]:
+def pursuit_point(
+    road_map: RoadMap, lanes: np.ndarray, lane: int, s_m: float
+) -> tuple[float, float]:
     """Point at arc length s_m [m] of `lane`, continued along `lanes` (the path after it; the
     first successor where the path ends)."""
     length = road_map.lane_length_m
@@ -37,8 +38,14 @@ def pursuit_point(road_map: RoadMap, lanes: np.ndarray, lane: int, s_m: float
     return float(x[0]), float(y[0])
 
 
-def pure_pursuit(x_m: float, y_m: float, yaw_rad: float, wheelbase_m: float, max_steer_rad: float,
-                 target: tuple[float, float]) -> float:
+def pure_pursuit(
+    x_m: float,
+    y_m: float,
+    yaw_rad: float,
+    wheelbase_m: float,
+    max_steer_rad: float,
+    target: tuple[float, float],
+) -> float:
     """Front-wheel angle [rad] steering the rear axle onto `target` (x, y) [m]."""
     rx = x_m - 0.5 * wheelbase_m * math.cos(yaw_rad)
     ry = y_m - 0.5 * wheelbase_m * math.sin(yaw_rad)
@@ -49,11 +56,17 @@ def pure_pursuit(x_m: float, y_m: float, yaw_rad: float, wheelbase_m: float, max
     return float(min(max(steer, -max_steer_rad), max_steer_rad))
 
 
-def lane_change_pose(road_map: RoadMap, lane: int, s_m: float, target: int
-                     ) -> tuple[float, float, float, float]:
+def lane_change_s(road_map: RoadMap, lane: int, s_m: float, target: int) -> float:
+    """Arc length [m] on `target` beside arc length s_m of `lane` (lane-length ratio)."""
+    length = road_map.lane_length_m
+    return s_m * float(length[target]) / max(float(length[lane]), 1e-9)
+
+
+def lane_change_pose(
+    road_map: RoadMap, lane: int, s_m: float, target: int
+) -> tuple[float, float, float, float]:
     """(x, y, heading, s) [m, m, rad, m] of the point on `target` beside arc length s_m of
-    `lane` (lane-length ratio)."""
-    s_t = s_m * float(road_map.lane_length_m[target]) / max(float(road_map.lane_length_m[lane]),
-                                                            1e-9)
+    `lane` (`lane_change_s`)."""
+    s_t = lane_change_s(road_map, lane, s_m, target)
     x, y, h = road_map.pose_at(np.array([target]), np.array([s_t]))
     return float(x[0]), float(y[0]), float(h[0]), s_t

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from sffaudit.rss import constellation as cs
 from sffaudit.rss import kernels as kn
@@ -215,6 +216,7 @@ def check(
     ego_dyn: RssDynamics,
     other_dyn: RssDynamics | np.ndarray,
     history: Mapping[int, Mapping[str, Any]] | None = None,
+    ego_vec: np.ndarray | None = None,
 ) -> RssResult:
     """Check every constellation and resolve the ego's proper response.
 
@@ -222,12 +224,12 @@ def check(
     dynamics, scalars or (M,) arrays, or already an (M, 10) `dynamics_matrix`; history:
     `RssResult.history` of the previous time step (None or {} at the first). Returns per-object
     verdicts, the combined `ProperResponse` and the history for the next step. Pure: the inputs
-    are not modified.
+    are not modified. ego_vec: `dynamics_vector(ego_dyn)` when the caller has it cached.
     """
     c = constellations
     m = c.n
     other = other_dyn if isinstance(other_dyn, np.ndarray) else dynamics_matrix(other_dyn, m)
-    fo, co = verdicts(c, dynamics_vector(ego_dyn), other)
+    fo, co = verdicts(c, dynamics_vector(ego_dyn) if ego_vec is None else ego_vec, other)
     prev = _previous(c, history or {})
     rem_lon, rem_lat, state = kn.resolve_rows(co, c.type, c.lon_position, c.lat_position, *prev)
 
@@ -271,6 +273,23 @@ def check(
     )
 
 
+_SAFE: dict[int, tuple[object, ProperResponse]] = {}
+
+
+def _safe_response(ego_dyn: RssDynamics, accel: float, lat_accel: float) -> ProperResponse:
+    """The response when nothing is dangerous (cached per dynamics object: built every step)."""
+    hit = _SAFE.get(id(ego_dyn))
+    if hit is None or hit[0] is not ego_dyn:
+        hit = (ego_dyn, ProperResponse(
+            is_safe=True, dangerous_ids=(), lon_response=LON_NONE, lat_left_response=LAT_NONE,
+            lat_right_response=LAT_NONE, lon_min_mps2=-float(ego_dyn.alpha_lon_brake_max),
+            lon_max_mps2=accel, lat_left_min_mps2=UNBOUNDED_MPS2, lat_left_max_mps2=lat_accel,
+            lat_right_min_mps2=UNBOUNDED_MPS2, lat_right_max_mps2=lat_accel,
+        ))
+        _SAFE[id(ego_dyn)] = hit
+    return hit[1]
+
+
 def resolve_response(
     ego_dyn: RssDynamics,
     dangerous: np.ndarray,
@@ -284,29 +303,30 @@ def resolve_response(
     each dangerous object lowers the maximum acceleration to what its response allows."""
     accel = float(ego_dyn.alpha_lon_accel_max)
     lat_accel = float(ego_dyn.alpha_lat_accel_max)
+    rows = np.flatnonzero(dangerous).tolist()  # usually none or a few
+    if not rows:
+        return _safe_response(ego_dyn, accel, lat_accel)
     lat_brake = -float(ego_dyn.alpha_lat_brake_min)
     lon_cap = {
         LON_NONE: accel,
         LON_BRAKE_MIN_CORRECT: -float(ego_dyn.alpha_lon_brake_min_correct),
         LON_BRAKE_MIN: -float(ego_dyn.alpha_lon_brake_min),
     }
-    rows = np.flatnonzero(dangerous).tolist()  # usually none or a few
     lon = [int(lon_response[i]) for i in rows]
     left = [int(lat_left_response[i]) for i in rows]
     right = [int(lat_right_response[i]) for i in rows]
     return ProperResponse(
-        is_safe=not rows,
+        is_safe=False,
         dangerous_ids=tuple(int(object_id[i]) for i in rows),
-        lon_response=max(lon, default=LON_NONE),
-        lat_left_response=max(left, default=LAT_NONE),
-        lat_right_response=max(right, default=LAT_NONE),
+        lon_response=max(lon),
+        lat_left_response=max(left),
+        lat_right_response=max(right),
         lon_min_mps2=-float(ego_dyn.alpha_lon_brake_max),
-        lon_max_mps2=min([lon_cap[r] for r in lon], default=accel),
+        lon_max_mps2=min(lon_cap[r] for r in lon),
         lat_left_min_mps2=UNBOUNDED_MPS2,
-        lat_left_max_mps2=min([lat_brake if r else lat_accel for r in left], default=lat_accel),
+        lat_left_max_mps2=min(lat_brake if r else lat_accel for r in left),
         lat_right_min_mps2=UNBOUNDED_MPS2,
-        lat_right_max_mps2=min([lat_brake if r else lat_accel for r in right],
-                               default=lat_accel),
+        lat_right_max_mps2=min(lat_brake if r else lat_accel for r in right),
     )
 
 
@@ -318,6 +338,31 @@ def standing_dynamics_matrix(
     mat = dynamics_matrix(dyn, int(np.shape(speed_mps)[0]))
     mat[np.abs(speed_mps) < standing_below_mps, kn.ACC] = 0.0
     return mat
+
+
+@njit(cache=True)
+def _first_in_order(dangerous: np.ndarray, cur: np.ndarray, safe: np.ndarray,
+                    dist: np.ndarray, object_id: np.ndarray) -> int:
+    """The row `binding_rows`' lexsort puts first: dangerous rows before the others, then the
+    smallest key (cur - safe if dangerous, else dist; NaN after every number), then the
+    smallest id."""
+    key = np.where(dangerous, cur - safe, dist)
+    best = 0
+    for i in range(1, key.shape[0]):
+        if dangerous[i] != dangerous[best]:
+            if dangerous[i]:
+                best = i
+            continue
+        ki, kb = key[i], key[best]
+        if np.isnan(ki) != np.isnan(kb):
+            if np.isnan(kb):
+                best = i
+            continue
+        if (not np.isnan(ki) and ki < kb) or (
+            (np.isnan(ki) or ki == kb) and object_id[i] < object_id[best]
+        ):
+            best = i
+    return best
 
 
 def binding_rows(
@@ -336,6 +381,12 @@ def binding_rows(
     out = np.full(n_steps, -1, dtype=np.int64)
     if step.shape[0] == 0:
         return out
+    if n_steps == 1:  # one step (the policy): the same order without the lexsort
+        out[0] = _first_in_order(
+            np.asarray(dangerous, dtype=np.bool_), np.asarray(lon_current_m, dtype=np.float64),
+            np.asarray(lon_safe_m, dtype=np.float64), np.asarray(dist_m, dtype=np.float64),
+            np.asarray(object_id, dtype=np.int64))
+        return out
     with np.errstate(invalid="ignore"):
         key = np.where(dangerous, lon_current_m - lon_safe_m, dist_m)
     order = np.lexsort((object_id, key, ~np.asarray(dangerous, dtype=bool), step))
@@ -353,6 +404,7 @@ class RssChecker:
     def __init__(self, ego_dyn: RssDynamics, other_dyn: RssDynamics) -> None:
         self.ego_dyn = ego_dyn
         self.other_dyn = other_dyn
+        self._ego_vec = dynamics_vector(ego_dyn)
         self._history: Mapping[int, Mapping[str, Any]] = {}
         self._last_time_index: int | None = None
 
@@ -380,6 +432,7 @@ class RssChecker:
             self.ego_dyn,
             self.other_dyn if other_dyn is None else other_dyn,
             self._history,
+            self._ego_vec,
         )
         self._history = res.history
         self._last_time_index = time_index

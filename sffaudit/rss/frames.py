@@ -13,6 +13,7 @@ log), never module state. Polylines are float64 (K, 2) with per-segment arrays f
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,9 @@ from sffaudit.log.roadmap import TURN_STRAIGHT
 @dataclass(frozen=True, eq=False)
 class Polyline:
     """points (K, 2) [m]; per segment (K-1,): start x/y, direction dx/dy, length, start arc
-    length s0 [m], heading [rad]; on_junction (K-1,) bool."""
+    length s0 [m], heading [rad]; on_junction (K-1,) bool. block_x/y/r (B,) [m]: a disc
+    holding each run of `BLOCK_SEGMENTS` inner segments (1..K-3), for the projection's
+    pruning."""
 
     points: np.ndarray
     ax: np.ndarray
@@ -36,6 +39,9 @@ class Polyline:
     s0: np.ndarray
     heading: np.ndarray
     on_junction: np.ndarray
+    block_x: np.ndarray
+    block_y: np.ndarray
+    block_r: np.ndarray
 
     @classmethod
     def of(cls, points: np.ndarray, on_junction: np.ndarray) -> Polyline:
@@ -43,9 +49,37 @@ class Polyline:
         d = np.diff(points, axis=0)
         seg_len = np.linalg.norm(d, axis=1)
         s0 = np.concatenate([[0.0], np.cumsum(seg_len)])[:-1]
+        bx, by, br = _segment_blocks(np.ascontiguousarray(points, dtype=np.float64))
         return cls(points, np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1]),
                    np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]), seg_len, s0,
-                   np.arctan2(d[:, 1], d[:, 0]), on_junction)
+                   np.arctan2(d[:, 1], d[:, 0]), on_junction, bx, by, br)
+
+
+BLOCK_SEGMENTS = 16
+
+
+@njit(cache=True)
+def _segment_blocks(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centre and radius [m] of a disc around each block of BLOCK_SEGMENTS inner segments
+    (segments 1..K-3; the first and last ones extend to infinity and are never pruned). A
+    segment lies in the hull of its end points, so the disc around the block's points holds
+    all of it."""
+    n_inner = max(points.shape[0] - 3, 0)
+    n_blocks = (n_inner + BLOCK_SEGMENTS - 1) // BLOCK_SEGMENTS
+    bx, by, br = np.zeros(n_blocks), np.zeros(n_blocks), np.zeros(n_blocks)
+    for b in range(n_blocks):
+        lo = 1 + b * BLOCK_SEGMENTS
+        hi = min(lo + BLOCK_SEGMENTS, 1 + n_inner)  # points lo..hi hold segments lo..hi-1
+        x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
+        for q in range(lo, hi + 1):
+            x0, x1 = min(x0, points[q, 0]), max(x1, points[q, 0])
+            y0, y1 = min(y0, points[q, 1]), max(y1, points[q, 1])
+        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        r2 = 0.0
+        for q in range(lo, hi + 1):
+            r2 = max(r2, (points[q, 0] - cx) ** 2 + (points[q, 1] - cy) ** 2)
+        bx[b], by[b], br[b] = cx, cy, math.sqrt(r2)
+    return bx, by, br
 
 
 def straightest_successor(road_map: RoadMap, lane: int) -> int:
@@ -163,6 +197,8 @@ class WorldCache:
         self.stop_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.stop_signal = rm.stop_signal.astype(np.int64)
         self.n_signals = int(rm.signal_junction.shape[0])
+        self._signal_ids = np.arange(self.n_signals)
+        self._identity_ids: object = None  # the last light_ids array found to be the identity
 
     def left_extents(self, frame_ids: np.ndarray) -> np.ndarray:
         """(T,) left extent [m] of each step's frame."""
@@ -211,6 +247,12 @@ class WorldCache:
         """(T, n_signals) int8 states by signal id (OFF where unknown) from (T, G) states of
         the groups `light_ids` (G,)."""
         light_state = np.atleast_2d(np.asarray(light_state))
+        if light_ids is self._identity_ids or (
+            len(light_ids) == self.n_signals == light_state.shape[1]
+            and np.array_equal(light_ids, self._signal_ids)
+        ):  # the usual case: one group per signal id, in id order (the same array each step)
+            self._identity_ids = light_ids
+            return light_state.astype(np.int8)
         out = np.full((light_state.shape[0], self.n_signals), LightState.OFF, dtype=np.int8)
         ids = np.asarray(light_ids, dtype=np.int64)
         ok = (ids >= 0) & (ids < self.n_signals)

@@ -21,6 +21,7 @@ and all steps of a log at once (`constellation_batch`, the audit's replay): rows
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ from numba import njit
 from sffaudit.errors import InvalidStateError
 from sffaudit.log import ActorStates, LightState, RoadMap, TrafficLights
 from sffaudit.rss import constellation as cs
-from sffaudit.rss.frames import Polyline, WorldCache
+from sffaudit.rss.frames import BLOCK_SEGMENTS, Polyline, WorldCache
 from sffaudit.rss.kernels import EPS_M, gt
 
 SAME_MAX_RAD = np.pi / 4
@@ -75,9 +76,72 @@ class ObjectRows:
 
 # ------------------------------------------------------------------ kernels
 @njit(cache=True)
-def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, x, y):
+def _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi):
+    """Squared distance of (xi, yi) to segment j and its parameter f (the first and last
+    segments extend as straight lines)."""
+    rx, ry = xi - pl_ax[j], yi - pl_ay[j]
+    f = (rx * pl_dx[j] + ry * pl_dy[j]) / (pl_len[j] * pl_len[j])
+    if f < 0.0 and j > 0:
+        f = 0.0
+    if f > 1.0 and j < m - 1:
+        f = 1.0
+    ex, ey = rx - f * pl_dx[j], ry - f * pl_dy[j]
+    return ex * ex + ey * ey, f
+
+
+@njit(cache=True)
+def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, bl_x, bl_y, bl_r, block, x, y):
     """Arc length s, left-positive offset d [m] and heading [rad] of each point on a polyline
-    whose first and last segments extend as straight lines."""
+    whose first and last segments extend as straight lines.
+
+    The nearest segment (the first one on ties) is found as by the plain scan over all
+    segments in order (`_project_scan`), but blocks of `block` inner segments whose disc
+    (bl_x, bl_y, bl_r) is farther than an upper bound of the nearest distance are skipped:
+    the bound comes first from the end segments and the block with the nearest disc. A
+    skipped segment is farther than the nearest one, so the result is the scan's, bit for
+    bit."""
+    n, m, nb = x.shape[0], pl_ax.shape[0], bl_x.shape[0]
+    s, d, h = np.empty(n), np.empty(n), np.empty(n)
+    lb2 = np.empty(nb)
+    for i in range(n):
+        xi, yi = x[i], y[i]
+        ub, _ = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, 0, m, xi, yi)
+        if m > 1:
+            ub = min(ub, _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, m - 1, m, xi, yi)[0])
+        near_b, near_lb = -1, np.inf
+        for b in range(nb):
+            lb = math.hypot(xi - bl_x[b], yi - bl_y[b]) - bl_r[b] - 1e-6
+            lb2[b] = lb * lb if lb > 0.0 else 0.0
+            if lb < near_lb:
+                near_b, near_lb = b, lb
+        if near_b >= 0:
+            lo = 1 + near_b * block
+            for j in range(lo, min(lo + block, m - 1)):
+                ub = min(ub, _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi)[0])
+        best, bf = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, 0, m, xi, yi)
+        bj = 0
+        for b in range(nb):
+            if lb2[b] > ub:
+                continue
+            lo = 1 + b * block
+            for j in range(lo, min(lo + block, m - 1)):
+                d2, f = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi)
+                if d2 < best:
+                    best, bj, bf = d2, j, f
+        if m > 1:
+            d2, f = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, m - 1, m, xi, yi)
+            if d2 < best:
+                best, bj, bf = d2, m - 1, f
+        rx, ry = xi - pl_ax[bj], yi - pl_ay[bj]
+        s[i] = pl_s0[bj] + bf * pl_len[bj]
+        d[i] = (pl_dx[bj] * ry - pl_dy[bj] * rx) / pl_len[bj]
+        h[i] = pl_h[bj]
+    return s, d, h
+
+
+@njit(cache=True)
+def _project_scan(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, x, y):
+    """`_project` by a plain scan over every segment (the reference for tests)."""
     n, m = x.shape[0], pl_ax.shape[0]
     s, d, h = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
@@ -103,6 +167,7 @@ def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, x, y):
 def project(line: Polyline, x: np.ndarray, y: np.ndarray):
     """(s, d, heading) of points (M,) on `line` (see `_project`)."""
     return _project(line.ax, line.ay, line.dx, line.dy, line.length, line.s0, line.heading,
+                    line.block_x, line.block_y, line.block_r, BLOCK_SEGMENTS,
                     np.ascontiguousarray(x, dtype=np.float64),
                     np.ascontiguousarray(y, dtype=np.float64))
 
@@ -368,9 +433,12 @@ def build_constellations(
     ego = EgoSteps(states.x[e:e + 1], states.y[e:e + 1], states.yaw[e:e + 1],
                    states.speed[e:e + 1], states.length[e:e + 1], states.width[e:e + 1],
                    np.array([lane], np.int64), np.array([fid], np.int64))
-    o = np.delete(np.arange(n), e)
     if only_near:
-        o = o[np.hypot(states.x[o] - states.x[e], states.y[o] - states.y[e]) <= range_m]
+        keep = np.hypot(states.x - states.x[e], states.y - states.y[e]) <= range_m
+        keep[e] = False
+        o = np.flatnonzero(keep)
+    else:
+        o = np.delete(np.arange(n), e)
     rows = ObjectRows(np.zeros(o.size, np.int64), states.id[o], o, states.x[o], states.y[o],
                       states.yaw[o], states.speed[o], states.length[o], states.width[o],
                       states.lane[o].astype(np.int64))

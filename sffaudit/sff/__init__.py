@@ -3,8 +3,9 @@ the SFF constraint. Pure functions over numpy arrays and torch tensors, no I/O.
 
 Entry points: `claimed_sets` -> `Claims`; `candidate_pairs`, `potential` (exact); `force`
 (exact rho + smooth-potential gradients); `constraint_margin`; `dynamics`; `audit_pairs`
-(batched over the steps of a log); `ego_rho_for_accels` (the policy's fast path). Build a
-`LaneTable` once per map with `build_lane_table` and pass it where a road map is expected.
+(batched over the steps of a log); `ego_rho_for_accels` (the policy's fast path) and
+`ego_rho_for_rows` (the same for rows of the full states). Build a `LaneTable` once per map
+with `build_lane_table` and pass it where a road map is expected.
 """
 
 from sffaudit.sff.audit import AuditPairs, audit_pairs
@@ -17,7 +18,7 @@ from sffaudit.sff.constraint import (
     rho_dot_control_gradient,
 )
 from sffaudit.sff.dynamics import control_jacobian, dynamics, steer_for_curvature
-from sffaudit.sff.fast import ego_rho_for_accels
+from sffaudit.sff.fast import ego_rho_for_accels, ego_rho_for_rows
 from sffaudit.sff.force import force, smooth_potential
 from sffaudit.sff.lanes import LaneTable, build_lane_table
 from sffaudit.sff.potential import candidate_pairs, potential
@@ -35,6 +36,7 @@ __all__ = [
     "control_jacobian",
     "dynamics",
     "ego_rho_for_accels",
+    "ego_rho_for_rows",
     "force",
     "potential",
     "procedure_control",

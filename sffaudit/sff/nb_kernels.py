@@ -49,9 +49,17 @@ def stop_time(v0: float, a0: float, r: float, b: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def frame_pose(vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray, C: np.ndarray,
-               N: np.ndarray, H: np.ndarray, lane: int, s: float, d: float
-               ) -> tuple[float, float, float]:
+def frame_pose(
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    lane: int,
+    s: float,
+    d: float,
+) -> tuple[float, float, float]:
     """Lane coordinates (lane, s, d) -> world x, y [m] and heading H(s) [rad]."""
     h = step[lane]
     f = s / h
@@ -73,9 +81,21 @@ def _nz(a: float) -> float:
 
 
 @njit(cache=True)
-def to_frame_rows(vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray, C: np.ndarray,
-                  T: np.ndarray, N: np.ndarray, H: np.ndarray, n_iter: int, lane: np.ndarray,
-                  x: np.ndarray, y: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+def to_frame_rows(
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    T: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    n_iter: int,
+    lane: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    rows: np.ndarray,
+    out: np.ndarray,
+) -> None:
     """World points (x, y)[i] -> (s, d, H(s)) into out[0:3, i] in the frame of lane[i], for
     i in `rows` (lanes.to_frame, the exact inverse of `frame_pose`). One loop over rows with
     the body inline: a per-row call taking the lane arrays would pay reference counting."""
@@ -137,9 +157,22 @@ RX, RY, RYAW, RV, RA, RREACT, RBRAKE, RALONG, RS0, RD0, RE0, RHL, RHW, RT0 = ran
 
 
 @njit(cache=True)
-def fill_poses(rm: np.ndarray, plane: np.ndarray, off: np.ndarray, i: int, blend_m: float,
-               tau: np.ndarray, n: int, vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray,
-               C: np.ndarray, N: np.ndarray, H: np.ndarray, out: np.ndarray) -> None:
+def fill_poses(
+    rm: np.ndarray,
+    plane: np.ndarray,
+    off: np.ndarray,
+    i: int,
+    blend_m: float,
+    tau: np.ndarray,
+    n: int,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    out: np.ndarray,
+) -> None:
     """Footprint centres and headings of procedure row i at elapsed times tau[:n] [s] into
     out[0:3, :n] (procedure.poses). rm (M, 14) row matrix; plane (M, P) path lanes (-1
     padded), off (M, P + 1) their start arc lengths [m]. One call per row and slice range,
@@ -183,8 +216,9 @@ def fill_poses(rm: np.ndarray, plane: np.ndarray, off: np.ndarray, i: int, blend
 
 
 @njit(cache=True, inline="always")
-def _clip(buf: np.ndarray, src: int, dst: int, cnt: int, axis: int, sign: float,
-          bound: float) -> int:
+def _clip(
+    buf: np.ndarray, src: int, dst: int, cnt: int, axis: int, sign: float, bound: float
+) -> int:
     """Sutherland-Hodgman: polygon (buf[src], buf[src + 1])[:cnt] clipped by
     sign * coord <= bound into (buf[dst], buf[dst + 1]); returns the new vertex count (<= 8)."""
     n = 0
@@ -212,8 +246,19 @@ def _clip(buf: np.ndarray, src: int, dst: int, cnt: int, axis: int, sign: float,
 
 
 @njit(cache=True)
-def rect_area(ax: float, ay: float, ayaw: float, ahl: float, ahw: float, bx: float, by: float,
-              byaw: float, bhl: float, bhw: float, buf: np.ndarray) -> float:
+def rect_area(
+    ax: float,
+    ay: float,
+    ayaw: float,
+    ahl: float,
+    ahw: float,
+    bx: float,
+    by: float,
+    byaw: float,
+    bhl: float,
+    bhw: float,
+    buf: np.ndarray,
+) -> float:
     """Exact intersection area [m^2] of two oriented boxes (overlap.rect_overlap_area).
     buf: scratch (4, 8) float64."""
     c, s = math.cos(ayaw), math.sin(ayaw)
@@ -242,10 +287,22 @@ _EPS_T = 1e-9  # as claims._EPS_T
 
 
 @njit(cache=True)
-def _pack_rows(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: np.ndarray,
-               react: np.ndarray, brake: np.ndarray, along: np.ndarray, s0: np.ndarray,
-               d0: np.ndarray, e0: np.ndarray, hl: np.ndarray, hw: np.ndarray,
-               t0: np.ndarray) -> np.ndarray:
+def _pack_rows(
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    react: np.ndarray,
+    brake: np.ndarray,
+    along: np.ndarray,
+    s0: np.ndarray,
+    d0: np.ndarray,
+    e0: np.ndarray,
+    hl: np.ndarray,
+    hw: np.ndarray,
+    t0: np.ndarray,
+) -> np.ndarray:
     """(M,) columns -> (M, 14) row matrix, written row by row."""
     m = x.shape[0]
     out = np.empty((m, 14))
@@ -259,18 +316,25 @@ def _pack_rows(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: 
 
 def row_matrix(rows: Any) -> np.ndarray:
     """(M, 14) float64 row matrix of `ProcedureRows` (columns `RX` ... `RT0`)."""
-    f64 = [np.ascontiguousarray(q, dtype=np.float64) for q in (
-        rows.x, rows.y, rows.yaw, rows.v, rows.a, rows.reaction_s, rows.brake_mps2)]
-    rest = [np.ascontiguousarray(q, dtype=np.float64) for q in (
-        rows.s0, rows.d0, rows.e0, rows.half_len, rows.half_wid, rows.t0_s)]
+    f64 = [
+        np.ascontiguousarray(q, dtype=np.float64)
+        for q in (rows.x, rows.y, rows.yaw, rows.v, rows.a, rows.reaction_s, rows.brake_mps2)
+    ]
+    rest = [
+        np.ascontiguousarray(q, dtype=np.float64)
+        for q in (rows.s0, rows.d0, rows.e0, rows.half_len, rows.half_wid, rows.t0_s)
+    ]
     return _pack_rows(*f64, np.ascontiguousarray(rows.along, dtype=np.bool_), *rest)
 
 
 def row_args(rows: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(row matrix, path_lanes, path_off): the row arrays every pair kernel takes first
     (prefer the cached `ProcedureRows.kernel_rows`)."""
-    return (row_matrix(rows), np.ascontiguousarray(rows.path_lanes, dtype=np.int64),
-            np.ascontiguousarray(rows.path_off, dtype=np.float64))
+    return (
+        row_matrix(rows),
+        np.ascontiguousarray(rows.path_lanes, dtype=np.int64),
+        np.ascontiguousarray(rows.path_off, dtype=np.float64),
+    )
 
 
 def lane_args(lanes: Any) -> tuple[np.ndarray, ...]:
@@ -282,12 +346,30 @@ def lane_args(lanes: Any) -> tuple[np.ndarray, ...]:
 
 
 @njit(cache=True)
-def rows_core(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: np.ndarray,
-              lane: np.ndarray, along: np.ndarray, path_lanes: np.ndarray,
-              reaction_s: np.ndarray, brake: np.ndarray, half_len: np.ndarray,
-              half_wid: np.ndarray, vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray,
-              C: np.ndarray, T: np.ndarray, N: np.ndarray, H: np.ndarray, length_m: np.ndarray,
-              n_iter: int, has_lanes: bool) -> tuple:
+def rows_core(
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    lane: np.ndarray,
+    along: np.ndarray,
+    path_lanes: np.ndarray,
+    reaction_s: np.ndarray,
+    brake: np.ndarray,
+    half_len: np.ndarray,
+    half_wid: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    T: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    length_m: np.ndarray,
+    n_iter: int,
+    has_lanes: bool,
+) -> tuple:
     """s0, d0, e0 (M,), path_off (M, P + 1), stop_elapsed (M,) [s], reach (M,) [m] of M rows
     (the numpy core of procedure.build_rows)."""
     m = x.shape[0]
@@ -299,8 +381,7 @@ def rows_core(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: n
     stop = np.zeros(m)
     reach = np.zeros(m)
     frame = np.zeros((3, m))
-    to_frame_rows(vstart, step, nseg, C, T, N, H, n_iter, lane, x, y, np.flatnonzero(along),
-                  frame)
+    to_frame_rows(vstart, step, nseg, C, T, N, H, n_iter, lane, x, y, np.flatnonzero(along), frame)
     for i in range(m):
         if along[i]:
             s0[i], d0[i], e0[i] = frame[0, i], frame[1, i], wrap_angle(yaw[i] - frame[2, i])
@@ -317,8 +398,17 @@ def rows_core(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: n
 
 
 @njit(cache=True)
-def _bp_step(grid: np.ndarray, t: int, x: np.ndarray, y: np.ndarray, reach: np.ndarray,
-             prune_r2: float, out_a: np.ndarray, out_b: np.ndarray, n: int) -> int:
+def _bp_step(
+    grid: np.ndarray,
+    t: int,
+    x: np.ndarray,
+    y: np.ndarray,
+    reach: np.ndarray,
+    prune_r2: float,
+    out_a: np.ndarray,
+    out_b: np.ndarray,
+    n: int,
+) -> int:
     """Pairs of step t appended at out[n:] (count only if out_a is empty); returns the new n."""
     nc = grid.shape[1]
     write = out_a.shape[0] > 0
@@ -344,8 +434,9 @@ def _bp_step(grid: np.ndarray, t: int, x: np.ndarray, y: np.ndarray, reach: np.n
 
 
 @njit(cache=True)
-def broad_phase(grid: np.ndarray, x: np.ndarray, y: np.ndarray, reach: np.ndarray,
-                prune_r2: float) -> tuple[np.ndarray, np.ndarray]:
+def broad_phase(
+    grid: np.ndarray, x: np.ndarray, y: np.ndarray, reach: np.ndarray, prune_r2: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Row pairs (grid[t, i], grid[t, j]), i < j, both >= 0, with centre distance^2 below both
     (reach_i + reach_j)^2 and prune_r2. grid (T, N) row index or -1. Ordered by (t, i, j).
     Two passes (count, then fill) so the output arrays are allocated once."""
@@ -362,8 +453,9 @@ def broad_phase(grid: np.ndarray, x: np.ndarray, y: np.ndarray, reach: np.ndarra
 
 
 @njit(cache=True)
-def n_common(t0: float, stop_a: float, stop_b: float, dt: float, tail_s: float,
-             horizon_s: float) -> tuple[int, int]:
+def n_common(
+    t0: float, stop_a: float, stop_b: float, dt: float, tail_s: float, horizon_s: float
+) -> tuple[int, int]:
     """(k0, number of common slices) of a pair at "now" t0 [s] (claims.first_slice, end_time,
     n_slices)."""
     k0 = int(math.ceil(t0 / dt - _EPS_T))
@@ -373,14 +465,28 @@ def n_common(t0: float, stop_a: float, stop_b: float, dt: float, tail_s: float,
 
 
 @njit(cache=True)
-def pair_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
-             step: np.ndarray, nseg: np.ndarray, C: np.ndarray, N: np.ndarray, H: np.ndarray,
-             ia: np.ndarray, ib: np.ndarray, k0: np.ndarray, count: np.ndarray, blend_m: float,
-             dt: float) -> tuple[np.ndarray, np.ndarray]:
+def pair_rho(
+    rm: np.ndarray,
+    pl: np.ndarray,
+    po: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    ia: np.ndarray,
+    ib: np.ndarray,
+    k0: np.ndarray,
+    count: np.ndarray,
+    blend_m: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact spacetime rho (P,) [m^2 s] of row pairs (ia, ib) with `count` (P,) common slices
     from grid index k0 (P,), and the slice of the largest overlap (-1 if none). Poses are
-    evaluated only for each pair's own slices, each row at its own elapsed time; the lower
-    row is clipped by the higher one (exact symmetry), as in spacetime_kernel."""
+    evaluated only for each pair's own slices, each row at its own elapsed time, from the
+    first slice at which the two could overlap (`_first_reachable_slice`); the lower row is
+    clipped by the higher one (exact symmetry), as in spacetime_kernel."""
     p = ia.shape[0]
     rho = np.zeros(p)
     worst = np.full(p, -1, np.int64)
@@ -388,10 +494,11 @@ def pair_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
     k_max = 1
     for q in range(p):
         k_max = max(k_max, count[q])
-    pa = np.empty((3, k_max))
-    pb = np.empty((3, k_max))
     ta = np.empty(k_max)
     tb = np.empty(k_max)
+    pa = np.empty((3, k_max))
+    pb = np.empty((3, k_max))
+    kappa = _max_normal_rate(vstart, step, nseg, N)
     for q in range(p):
         a = min(ia[q], ib[q])
         b = max(ia[q], ib[q])
@@ -400,17 +507,90 @@ def pair_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
             t_k = (k0[q] + k) * dt
             ta[k] = t_k - rm[a, RT0]
             tb[k] = t_k - rm[b, RT0]
-        fill_poses(rm, pl, po, a, blend_m, ta, n, vstart, step, nseg, C, N, H, pa)
-        fill_poses(rm, pl, po, b, blend_m, tb, n, vstart, step, nseg, C, N, H, pb)
-        acc, worst[q] = _sum_overlap(pa, pb, n, rm[a, RHL], rm[a, RHW], rm[b, RHL], rm[b, RHW],
-                                     buf)
+        k_s = _first_reachable_slice(rm, a, b, ta, tb, n, kappa, blend_m)
+        if k_s >= n:
+            continue  # no slice can overlap: rho 0, no worst slice
+        fill_poses(rm, pl, po, a, blend_m, ta[k_s:], n - k_s, vstart, step, nseg, C, N, H, pa)
+        fill_poses(rm, pl, po, b, blend_m, tb[k_s:], n - k_s, vstart, step, nseg, C, N, H, pb)
+        acc, w = _sum_overlap(pa, pb, n - k_s, rm[a, RHL], rm[a, RHW], rm[b, RHL], rm[b, RHW], buf)
+        worst[q] = w + k_s if w >= 0 else -1
         rho[q] = acc * dt
     return rho, worst
 
 
+# Slack [m] of the displacement bound below: lane joints and the frame's piecewise-linear
+# interpolation move a pose by millimetres more than the smooth bound says; 0.5 m is ample.
+REACH_SLACK_M = 0.5
+
+
 @njit(cache=True)
-def _sum_overlap(pa: np.ndarray, pb: np.ndarray, n: int, hla: float, hwa: float, hlb: float,
-                 hwb: float, buf: np.ndarray) -> tuple[float, int]:
+def _max_normal_rate(
+    vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray, N: np.ndarray
+) -> float:
+    """max over lane segments of |N_{i+1} - N_i| / step [1/m]: how fast the interpolated lane
+    normal turns (the curvature bound of `displacement_rate`)."""
+    kappa = 0.0
+    for ln in range(nseg.shape[0]):
+        for k in range(nseg[ln]):
+            i = vstart[ln] + k
+            dn = math.hypot(N[i + 1, 0] - N[i, 0], N[i + 1, 1] - N[i, 1])
+            kappa = max(kappa, dn / step[ln])
+    return kappa
+
+
+@njit(cache=True, inline="always")
+def displacement_rate(rm: np.ndarray, i: int, kappa: float, blend_m: float) -> float:
+    """Bound g [m/m] on how far row i's footprint centre moves per metre of procedure arc
+    length sigma: 1 when braking straight; along a lane the centre is C(s0 + sigma) +
+    d0 exp(-sigma / blend_m) N(s0 + sigma), so |dp/dsigma| <= |C'| + |d| |N'| + |d'| <=
+    1 + |d0| (kappa + 1 / blend_m), C' a unit (chord <= arc) and kappa >= |N'|. Padded by 1.5x."""
+    if rm[i, RALONG] == 0.0:
+        return 1.0
+    return 1.5 * (1.0 + abs(rm[i, RD0]) * (kappa + 1.0 / blend_m))
+
+
+@njit(cache=True)
+def _first_reachable_slice(
+    rm: np.ndarray,
+    a: int,
+    b: int,
+    ta: np.ndarray,
+    tb: np.ndarray,
+    n: int,
+    kappa: float,
+    blend_m: float,
+) -> int:
+    """The first slice k < n at which the footprints of rows a and b could overlap (n if none):
+    before it, their centres are farther apart than the sum of their circumradii even if both
+    moved straight at each other (start distance - g_a sigma_a(k) - g_b sigma_b(k) - slack).
+    Skipping those slices leaves rho and the worst slice exactly as they are: every skipped
+    slice fails `_sum_overlap`'s circle test, so it adds exactly 0."""
+    rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
+    d0 = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad - 2.0 * REACH_SLACK_M
+    if d0 <= 0.0:
+        return 0
+    ga = displacement_rate(rm, a, kappa, blend_m)
+    gb = displacement_rate(rm, b, kappa, blend_m)
+    va, aa, ra, ba = rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE]
+    vb, ab, rb, bb = rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE]
+    for k in range(n):
+        reach = ga * distance(va, aa, ra, ba, ta[k]) + gb * distance(vb, ab, rb, bb, tb[k])
+        if reach >= d0:
+            return k
+    return n
+
+
+@njit(cache=True)
+def _sum_overlap(
+    pa: np.ndarray,
+    pb: np.ndarray,
+    n: int,
+    hla: float,
+    hwa: float,
+    hlb: float,
+    hwb: float,
+    buf: np.ndarray,
+) -> tuple[float, int]:
     """Sum over slices k < n of the overlap of boxes at poses pa[:, k], pb[:, k] (bounding
     circle test first) and the slice of the largest positive overlap (-1 if none)."""
     rad = math.hypot(hla, hwa) + math.hypot(hlb, hwb)
@@ -420,9 +600,14 @@ def _sum_overlap(pa: np.ndarray, pb: np.ndarray, n: int, hla: float, hwa: float,
     worst = -1
     area = 0.0
     for k in range(n):
-        if k > 0 and (pa[0, k] == pa[0, k - 1] and pa[1, k] == pa[1, k - 1]
-                      and pa[2, k] == pa[2, k - 1] and pb[0, k] == pb[0, k - 1]
-                      and pb[1, k] == pb[1, k - 1] and pb[2, k] == pb[2, k - 1]):
+        if k > 0 and (
+            pa[0, k] == pa[0, k - 1]
+            and pa[1, k] == pa[1, k - 1]
+            and pa[2, k] == pa[2, k - 1]
+            and pb[0, k] == pb[0, k - 1]
+            and pb[1, k] == pb[1, k - 1]
+            and pb[2, k] == pb[2, k - 1]
+        ):
             acc += area  # both standing still: the previous slice's overlap, bit for bit
             if area > 0 and area >= best:
                 worst = k
@@ -431,8 +616,9 @@ def _sum_overlap(pa: np.ndarray, pb: np.ndarray, n: int, hla: float, hwa: float,
         dx = pa[0, k] - pb[0, k]
         dy = pa[1, k] - pb[1, k]
         if dx * dx + dy * dy < rad2:
-            area = rect_area(pa[0, k], pa[1, k], pa[2, k], hla, hwa, pb[0, k], pb[1, k],
-                             pb[2, k], hlb, hwb, buf)
+            area = rect_area(
+                pa[0, k], pa[1, k], pa[2, k], hla, hwa, pb[0, k], pb[1, k], pb[2, k], hlb, hwb, buf
+            )
             acc += area
             if area > 0 and area >= best:
                 best = area
@@ -441,9 +627,17 @@ def _sum_overlap(pa: np.ndarray, pb: np.ndarray, n: int, hla: float, hwa: float,
 
 
 @njit(cache=True)
-def grid_rho(cx: np.ndarray, cy: np.ndarray, cyaw: np.ndarray, hl: np.ndarray, hw: np.ndarray,
-             ia: np.ndarray, ib: np.ndarray, count: np.ndarray, dt: float
-             ) -> tuple[np.ndarray, np.ndarray]:
+def grid_rho(
+    cx: np.ndarray,
+    cy: np.ndarray,
+    cyaw: np.ndarray,
+    hl: np.ndarray,
+    hw: np.ndarray,
+    ia: np.ndarray,
+    ib: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """`pair_rho` on precomputed poses cx, cy, cyaw (R, K) (potential.spacetime_kernel)."""
     p = ia.shape[0]
     rho = np.zeros(p)
@@ -460,8 +654,19 @@ def grid_rho(cx: np.ndarray, cy: np.ndarray, cyaw: np.ndarray, hl: np.ndarray, h
             dx = cx[a, k] - cx[b, k]
             dy = cy[a, k] - cy[b, k]
             if dx * dx + dy * dy < rad2:
-                area = rect_area(cx[a, k], cy[a, k], cyaw[a, k], hl[a], hw[a],
-                                 cx[b, k], cy[b, k], cyaw[b, k], hl[b], hw[b], buf)
+                area = rect_area(
+                    cx[a, k],
+                    cy[a, k],
+                    cyaw[a, k],
+                    hl[a],
+                    hw[a],
+                    cx[b, k],
+                    cy[b, k],
+                    cyaw[b, k],
+                    hl[b],
+                    hw[b],
+                    buf,
+                )
                 acc += area
                 if area > 0 and area >= best:
                     best = area
@@ -471,10 +676,23 @@ def grid_rho(cx: np.ndarray, cy: np.ndarray, cyaw: np.ndarray, hl: np.ndarray, h
 
 
 @njit(cache=True)
-def smooth_hits(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
-                step: np.ndarray, nseg: np.ndarray, C: np.ndarray, N: np.ndarray,
-                H: np.ndarray, ia: np.ndarray, ib: np.ndarray, tau: np.ndarray,
-                live: np.ndarray, grow: float, blend_m: float) -> np.ndarray:
+def smooth_hits(
+    rm: np.ndarray,
+    pl: np.ndarray,
+    po: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    ia: np.ndarray,
+    ib: np.ndarray,
+    tau: np.ndarray,
+    live: np.ndarray,
+    grow: float,
+    blend_m: float,
+) -> np.ndarray:
     """(P, K) bool: live slices (a prefix of each row of `live`) where the eps/2-grown
     footprints of the pair overlap with positive area (smooth.smooth_pair_potential's no-grad
     selection). tau (P, K) elapsed times [s]."""
@@ -501,17 +719,47 @@ def smooth_hits(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarr
             if not live[q, k]:
                 continue
             if (pa[0, m] - pb[0, m]) ** 2 + (pa[1, m] - pb[1, m]) ** 2 < rad * rad:
-                hit[q, k] = rect_area(pa[0, m], pa[1, m], pa[2, m], hla, hwa, pb[0, m],
-                                      pb[1, m], pb[2, m], hlb, hwb, buf) > 0
+                hit[q, k] = (
+                    rect_area(
+                        pa[0, m],
+                        pa[1, m],
+                        pa[2, m],
+                        hla,
+                        hwa,
+                        pb[0, m],
+                        pb[1, m],
+                        pb[2, m],
+                        hlb,
+                        hwb,
+                        buf,
+                    )
+                    > 0
+                )
             m += 1
     return hit
 
 
 @njit(cache=True)
-def ego_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
-            step: np.ndarray, nseg: np.ndarray, C: np.ndarray, N: np.ndarray, H: np.ndarray,
-            reach: np.ndarray, stop_t: np.ndarray, ego: int, accels: np.ndarray, t0: float,
-            dt: float, tail_s: float, horizon_s: float, blend_m: float) -> np.ndarray:
+def ego_rho(
+    rm: np.ndarray,
+    pl: np.ndarray,
+    po: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    reach: np.ndarray,
+    stop_t: np.ndarray,
+    ego: int,
+    accels: np.ndarray,
+    t0: float,
+    dt: float,
+    tail_s: float,
+    horizon_s: float,
+    blend_m: float,
+) -> np.ndarray:
     """rho (C, M) [m^2 s] between row `ego` holding accels[c] [m/s^2] during its reaction and
     every other row (0 for the ego's own column and rows whose reach discs miss). rm is
     modified in place (the ego row's acceleration). reach (M,) [m], stop_t (M,) absolute
@@ -552,8 +800,7 @@ def ego_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
                 fill_poses(rm, pl, po, ego, blend_m, taus, n, vstart, step, nseg, C, N, H, pe)
                 filled = n
             if n > done[j]:
-                fill_poses(rm, pl, po, j, blend_m, taus, n, vstart, step, nseg, C, N, H,
-                           p_other[j])
+                fill_poses(rm, pl, po, j, blend_m, taus, n, vstart, step, nseg, C, N, H, p_other[j])
                 done[j] = n
             # the lower row (the other actor) is clipped by the higher one, as the reference
             acc, _ = _sum_overlap(p_other[j], pe, n, rm[j, RHL], rm[j, RHW], hl, hw, buf)
@@ -562,14 +809,39 @@ def ego_rho(rm: np.ndarray, pl: np.ndarray, po: np.ndarray, vstart: np.ndarray,
 
 
 @njit(cache=True)
-def ego_rows_rho(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray,
-                 a: np.ndarray, length: np.ndarray, width: np.ndarray, lane: np.ndarray,
-                 react: np.ndarray, brake: np.ndarray, ego_plane: np.ndarray, has_route: bool,
-                 chain: np.ndarray, vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray,
-                 C: np.ndarray, T: np.ndarray, N: np.ndarray, H: np.ndarray,
-                 length_m: np.ndarray, n_iter: int, has_lanes: bool, along_lane: bool,
-                 accels: np.ndarray, t0: float, margin_m: float, dt: float, tail_s: float,
-                 horizon_s: float, blend_m: float) -> np.ndarray:
+def ego_rows_rho(
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+    lane: np.ndarray,
+    react: np.ndarray,
+    brake: np.ndarray,
+    ego_plane: np.ndarray,
+    has_route: bool,
+    chain: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    T: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    length_m: np.ndarray,
+    n_iter: int,
+    has_lanes: bool,
+    along_lane: bool,
+    accels: np.ndarray,
+    t0: float,
+    margin_m: float,
+    dt: float,
+    tail_s: float,
+    horizon_s: float,
+    blend_m: float,
+) -> np.ndarray:
     """`procedure.build_rows` + `ego_rho` in one call for M selected rows, the ego last:
     inputs (M,) already gathered (lane: frame lane, -1 if none, already projected); ego_plane
     (P,) the ego's route path lanes (used if has_route); chain (L, P) default paths. Returns
@@ -593,9 +865,30 @@ def ego_rows_rho(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray,
                 pl[ego, q] = ego_plane[q]
     hl = 0.5 * length + margin_m
     hw = 0.5 * width + margin_m
-    s0, d0, e0, po, stop, reach = rows_core(x, y, yaw, vv, a, ln, along, pl, react, brake, hl,
-                                            hw, vstart, step, nseg, C, T, N, H, length_m,
-                                            n_iter, has_lanes)
+    s0, d0, e0, po, stop, reach = rows_core(
+        x,
+        y,
+        yaw,
+        vv,
+        a,
+        ln,
+        along,
+        pl,
+        react,
+        brake,
+        hl,
+        hw,
+        vstart,
+        step,
+        nseg,
+        C,
+        T,
+        N,
+        H,
+        length_m,
+        n_iter,
+        has_lanes,
+    )
     rm = np.empty((m, 14))
     for i in range(m):
         rm[i, 0], rm[i, 1], rm[i, 2], rm[i, 3], rm[i, 4] = x[i], y[i], yaw[i], vv[i], a[i]
@@ -603,5 +896,155 @@ def ego_rows_rho(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray,
         rm[i, 8], rm[i, 9], rm[i, 10] = s0[i], d0[i], e0[i]
         rm[i, 11], rm[i, 12], rm[i, 13] = hl[i], hw[i], t0
     stop_t = t0 + stop
-    return ego_rho(rm, pl, po, vstart, step, nseg, C, N, H, reach, stop_t, ego, accels, t0, dt,
-                   tail_s, horizon_s, blend_m)
+    return ego_rho(
+        rm,
+        pl,
+        po,
+        vstart,
+        step,
+        nseg,
+        C,
+        N,
+        H,
+        reach,
+        stop_t,
+        ego,
+        accels,
+        t0,
+        dt,
+        tail_s,
+        horizon_s,
+        blend_m,
+    )
+
+
+@njit(cache=True)
+def ego_rows_rho_gather(
+    rows: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+    lane: np.ndarray,
+    kind: np.ndarray,
+    brake_by_kind: np.ndarray,
+    ego_reaction_s: float,
+    other_reaction_s: float,
+    ego_seq: np.ndarray,
+    has_route: bool,
+    chain: np.ndarray,
+    vstart: np.ndarray,
+    step: np.ndarray,
+    nseg: np.ndarray,
+    C: np.ndarray,
+    T: np.ndarray,
+    N: np.ndarray,
+    H: np.ndarray,
+    length_m: np.ndarray,
+    n_iter: int,
+    along_lane: bool,
+    accels: np.ndarray,
+    t0: float,
+    prune_r2: float,
+    margin_m: float,
+    dt: float,
+    tail_s: float,
+    horizon_s: float,
+    blend_m: float,
+) -> tuple[np.ndarray, bool]:
+    """`fast.ego_rho_for_accels` of the rows `rows` (R,) of full state columns (N,), the ego
+    rows[0], without gathering them in Python: the ego's reaction ego_reaction_s, everyone
+    else's other_reaction_s, brakes brake_by_kind[kind]; ego_seq: the ego's route lanes (used
+    if has_route). Returns (rho (C, R) [m^2 s], ok); ok is False (and rho zeros) when a row
+    the potential needs has no lane in the table: the caller then projects it with
+    `ego_rho_for_accels` (rare)."""
+    r = rows.shape[0]
+    c = accels.shape[0]
+    out = np.zeros((c, r))
+    e = rows[0]
+    near = np.empty(r, np.int64)  # positions in rows within the prune radius, ego excluded
+    k = 0
+    for j in range(1, r):
+        dx, dy = x[rows[j]] - x[e], y[rows[j]] - y[e]
+        if dx * dx + dy * dy <= prune_r2:
+            near[k] = j
+            k += 1
+    if k == 0 or c == 0:
+        return out, True
+    m = k + 1
+    sel = np.empty(m, np.int64)
+    for j in range(k):
+        sel[j] = rows[near[j]]
+    sel[k] = e
+    ln = np.empty(m, np.int64)
+    for j in range(m):
+        ln[j] = lane[sel[j]]
+        if along_lane and (ln[j] < 0 or ln[j] >= nseg.shape[0]):
+            return out, False
+    n_path = chain.shape[1]
+    route = np.full(n_path, -1, np.int64)
+    if has_route and along_lane:  # procedure._route_path
+        start = -1
+        for q in range(ego_seq.shape[0]):
+            if ego_seq[q] == ln[k]:
+                start = q
+                break
+        seq = (
+            ego_seq[start:].astype(np.int64)
+            if start >= 0
+            else np.concatenate((np.array([ln[k]], np.int64), ego_seq.astype(np.int64)))
+        )
+        cnt = min(seq.shape[0], n_path)
+        for q in range(cnt):
+            route[q] = seq[q]
+        for q in range(cnt, n_path):
+            route[q] = chain[route[cnt - 1], q - cnt + 1]
+    gx, gy, gyaw, gv = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    ga, gl, gw = np.empty(m), np.empty(m), np.empty(m)
+    react, brake = np.empty(m), np.empty(m)
+    for j in range(m):
+        i = sel[j]
+        gx[j], gy[j], gyaw[j], gv[j], ga[j] = x[i], y[i], yaw[i], v[i], a[i]
+        gl[j], gw[j] = length[i], width[i]
+        react[j] = other_reaction_s if j < k else ego_reaction_s
+        brake[j] = brake_by_kind[np.int64(kind[i])]
+    rho = ego_rows_rho(
+        gx,
+        gy,
+        gyaw,
+        gv,
+        ga,
+        gl,
+        gw,
+        ln,
+        react,
+        brake,
+        route,
+        has_route,
+        chain,
+        vstart,
+        step,
+        nseg,
+        C,
+        T,
+        N,
+        H,
+        length_m,
+        n_iter,
+        True,
+        along_lane,
+        accels,
+        t0,
+        margin_m,
+        dt,
+        tail_s,
+        horizon_s,
+        blend_m,
+    )
+    for j in range(k):
+        for q in range(c):
+            out[q, near[j]] = rho[q, j]
+    return out, True

@@ -7,7 +7,13 @@ from _sff_roads import make_states
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sffaudit.sff import SffConfig, audit_pairs, build_lane_table, ego_rho_for_accels
+from sffaudit.sff import (
+    SffConfig,
+    audit_pairs,
+    build_lane_table,
+    ego_rho_for_accels,
+    ego_rho_for_rows,
+)
 from sffaudit.sff.audit import audit_pairs_reference
 from sffaudit.sff.bench import grid_town, synthetic_series
 from sffaudit.sff.claims import procedure_rows
@@ -17,8 +23,24 @@ from sffaudit.sff.potential import spacetime_kernel, spacetime_kernel_reference
 from sffaudit.sff.procedure import build_rows
 from sffaudit.sff.smooth import smooth_grads
 
-_ROW_FIELDS = ("x", "y", "yaw", "v", "a", "half_len", "half_wid", "along", "lane", "path_lanes",
-               "path_off", "s0", "d0", "e0", "stop_t_s", "reach_m")
+_ROW_FIELDS = (
+    "x",
+    "y",
+    "yaw",
+    "v",
+    "a",
+    "half_len",
+    "half_wid",
+    "along",
+    "lane",
+    "path_lanes",
+    "path_off",
+    "s0",
+    "d0",
+    "e0",
+    "stop_t_s",
+    "reach_m",
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +87,24 @@ def _assert_rows_equal(fast, ref):
 def test_build_rows_matches_reference(town, lanes, procedure):
     _, glanes, series = town
     st_ = series.at(17)
-    kw = dict(x=st_.x, y=st_.y, yaw=st_.yaw, v=st_.speed, a=st_.accel, length_m=st_.length,
-              width_m=st_.width, lane=st_.lane, t0_s=np.full(st_.n, 0.85),
-              reaction_s=np.full(st_.n, 0.4), brake_mps2=np.full(st_.n, 5.0), margin_m=0.3,
-              along_lane=procedure == "brake-along-lane", lanes=glanes, blend_m=4.0,
-              paths={2: np.array([0, 5, 9])})
+    kw = dict(
+        x=st_.x,
+        y=st_.y,
+        yaw=st_.yaw,
+        v=st_.speed,
+        a=st_.accel,
+        length_m=st_.length,
+        width_m=st_.width,
+        lane=st_.lane,
+        t0_s=np.full(st_.n, 0.85),
+        reaction_s=np.full(st_.n, 0.4),
+        brake_mps2=np.full(st_.n, 5.0),
+        margin_m=0.3,
+        along_lane=procedure == "brake-along-lane",
+        lanes=glanes,
+        blend_m=4.0,
+        paths={2: np.array([0, 5, 9])},
+    )
     _assert_rows_equal(build_rows(**kw), build_rows(**kw, fast=False))
     # crossroad: off-centre, past the lane ends, a route through the left turn, no map
     s = np.array([-1.5, 3.0, 49.0, 52.0, 10.0])
@@ -81,12 +116,23 @@ def test_build_rows_matches_reference(town, lanes, procedure):
         args = dict(brake_mps2=np.full(5, 4.0), t0_s=0.3, paths={1: np.array([0, 6, 5])})
         fast, _ = procedure_rows(states, road, cfg, **args)
         ref = build_rows(
-            x=states.x, y=states.y, yaw=states.yaw, v=states.speed, a=states.accel,
-            length_m=states.length, width_m=states.width, lane=states.lane,
-            t0_s=np.full(5, 0.3), reaction_s=np.full(5, cfg.reaction_s),
-            brake_mps2=np.full(5, 4.0), margin_m=cfg.margin_m,
-            along_lane=procedure == "brake-along-lane", lanes=road, blend_m=cfg.blend_m,
-            paths={1: np.array([0, 6, 5])}, fast=False,
+            x=states.x,
+            y=states.y,
+            yaw=states.yaw,
+            v=states.speed,
+            a=states.accel,
+            length_m=states.length,
+            width_m=states.width,
+            lane=states.lane,
+            t0_s=np.full(5, 0.3),
+            reaction_s=np.full(5, cfg.reaction_s),
+            brake_mps2=np.full(5, 4.0),
+            margin_m=cfg.margin_m,
+            along_lane=procedure == "brake-along-lane",
+            lanes=road,
+            blend_m=cfg.blend_m,
+            paths={1: np.array([0, 6, 5])},
+            fast=False,
         )
         _assert_rows_equal(fast, ref)
 
@@ -116,8 +162,9 @@ def test_smooth_slice_selection_matches_reference(lanes, procedure):
     lane = np.array([0, 0, 3, 3, 6, 0])
     s = lanes.length_m[lane] - rng.uniform(0, 14, 6)
     x, y, h = frame_pose(lanes, None, lane, s, rng.uniform(-0.5, 0.5, 6))
-    states = make_states(x, y, h + rng.uniform(-0.1, 0.1, 6), rng.uniform(4, 12, 6),
-                         rng.uniform(-1, 1, 6), lane)
+    states = make_states(
+        x, y, h + rng.uniform(-0.1, 0.1, 6), rng.uniform(4, 12, 6), rng.uniform(-1, 1, 6), lane
+    )
     cfg = SffConfig(procedure=procedure)
     rows, lt = procedure_rows(states, lanes, cfg, brake_mps2=np.full(6, 5.0), t0_s=0.07)
     i, j = np.triu_indices(6, 1)
@@ -134,10 +181,19 @@ def test_ego_fast_path_matches_reference(town, lanes, procedure):
     cfg = SffConfig(procedure=procedure)
     acc = np.linspace(-6, 2, 8)
     hits = 0
-    found = audit_pairs(series, glanes, cfg, brake_mps2_by_kind={0: 6.0},
-                        wheelbase_by_kind={0: 2.8}, steps=slice(0, 240, 3), with_force=False)
-    cases = [(int(k), int(a)) for k, a in zip(found.columns["step"][::7][:5],
-                                               found.columns["a_id"][::7][:5], strict=True)]
+    found = audit_pairs(
+        series,
+        glanes,
+        cfg,
+        brake_mps2_by_kind={0: 6.0},
+        wheelbase_by_kind={0: 2.8},
+        steps=slice(0, 240, 3),
+        with_force=False,
+    )
+    cases = [
+        (int(k), int(a))
+        for k, a in zip(found.columns["step"][::7][:5], found.columns["a_id"][::7][:5], strict=True)
+    ]
     for k, ego in cases + [(0, 3), (120, 3)]:
         st_ = series.at(k)
         lane = st_.lane.copy()
@@ -146,8 +202,14 @@ def test_ego_fast_path_matches_reference(town, lanes, procedure):
         react = np.full(st_.n, 0.5)
         react[ego] = 0.2
         for path in (None, np.array([3, 7, 11])):
-            kw = dict(ego_row=ego, accels_mps2=acc, brake_mps2=np.full(st_.n, 6.0),
-                      t0_s=float(series.t_s[k]), reaction_s=react, ego_path=path)
+            kw = dict(
+                ego_row=ego,
+                accels_mps2=acc,
+                brake_mps2=np.full(st_.n, 6.0),
+                t0_s=float(series.t_s[k]),
+                reaction_s=react,
+                ego_path=path,
+            )
             fast = ego_rho_for_accels(st_, glanes, cfg, **kw)
             ref = ego_rho_for_accels_reference(st_, glanes, cfg, **kw)
             np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
@@ -159,12 +221,72 @@ def test_ego_fast_path_matches_reference(town, lanes, procedure):
     x, y, h = frame_pose(lanes, None, lane, s, np.array([0.2, -0.3, 0.0]))
     states = make_states(x, y, h, [10, 9, 6], [0.5, 0.0, -1.0], lane)
     for road in (lanes, None) if procedure == "brake-straight" else (lanes,):
-        kw = dict(ego_row=0, accels_mps2=acc, brake_mps2=np.full(3, 5.0), t0_s=0.37,
-                  ego_path=np.array([0, 6, 5]))
+        kw = dict(
+            ego_row=0,
+            accels_mps2=acc,
+            brake_mps2=np.full(3, 5.0),
+            t0_s=0.37,
+            ego_path=np.array([0, 6, 5]),
+        )
         fast = ego_rho_for_accels(states, road, cfg, **kw)
         ref = ego_rho_for_accels_reference(states, road, cfg, **kw)
         np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
         assert np.any(ref > 0)
+
+
+@pytest.mark.parametrize("procedure", ["brake-along-lane", "brake-straight"])
+def test_ego_rho_for_rows_equals_the_sub_states_call(town, procedure):
+    """ego_rho_for_rows (one kernel over rows of the full states) gives exactly
+    ego_rho_for_accels of the gathered sub-states, also where a lane needs projecting."""
+    rm, glanes, series = town
+    cfg = SffConfig(procedure=procedure)
+    rng = np.random.default_rng(5)
+    brake_by_kind = np.array([6.0, 4.5, 7.0])
+    hits = 0
+    for k in range(0, 240, 12):
+        st_ = series.at(k)
+        st0 = st_.replace(kind=rng.integers(0, 3, st_.n).astype(np.int8))
+        for ego in rng.choice(st_.n, 3, replace=False):
+            others = rng.permutation(np.delete(np.arange(st_.n), ego))[: rng.integers(0, 25)]
+            d2 = (st0.x[others] - st0.x[ego]) ** 2 + (st0.y[others] - st0.y[ego]) ** 2
+            rows = np.concatenate([[ego], others[np.argsort(d2)]]).astype(np.int64)
+            st_ = st0
+            if k % 36 == 0 and rows.shape[0] > 1:
+                lane = st_.lane.copy()
+                lane[rows[1]] = -1  # the nearest: the general path projects it
+                st_ = st_.replace(lane=lane)
+            acc = np.sort(rng.uniform(-6, 2, rng.integers(1, 9)))
+            ego_lane = int(st_.lane[ego])
+            for path in (None, np.array([ego_lane, 7, 11]), np.array([3, 7, 11], np.int32)):
+                got = ego_rho_for_rows(
+                    st_,
+                    rows,
+                    glanes,
+                    cfg,
+                    accels_mps2=acc,
+                    brake_by_kind=brake_by_kind,
+                    t0_s=float(series.t_s[k]),
+                    ego_reaction_s=1.0,
+                    other_reaction_s=0.4,
+                    ego_path=path,
+                )
+                sub = st_.take(rows)
+                react = np.full(sub.n, 0.4)
+                react[0] = 1.0
+                want = ego_rho_for_accels(
+                    sub,
+                    glanes,
+                    cfg,
+                    ego_row=0,
+                    accels_mps2=acc,
+                    brake_mps2=brake_by_kind[sub.kind.astype(np.int64)],
+                    t0_s=float(series.t_s[k]),
+                    reaction_s=react,
+                    ego_path=path,
+                )
+                assert got.tobytes() == want.tobytes()
+                hits += int(np.count_nonzero(want))
+    assert hits > 0
 
 
 def test_soft_step_closed_form_gradient():

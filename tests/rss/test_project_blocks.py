@@ -1,0 +1,56 @@
+"""The block-pruned polyline projection equals the plain scan over every segment, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sffaudit.rss.frames import Polyline
+from sffaudit.rss.world import _project_scan, project
+
+
+def _scan(line: Polyline, x: np.ndarray, y: np.ndarray):
+    return _project_scan(
+        line.ax, line.ay, line.dx, line.dy, line.length, line.s0, line.heading, x, y
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    k=st.integers(2, 90),
+    wiggle=st.floats(0.0, 3.0),
+    spread=st.floats(1.0, 300.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_pruned_projection_equals_scan(k: int, wiggle: float, spread: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(0.0, wiggle * 0.1, k - 1))  # curves, loops when wiggly
+    step = rng.uniform(0.3, 4.0, k - 1)
+    pts = np.zeros((k, 2))
+    pts[1:, 0] = np.cumsum(step * np.cos(heading))
+    pts[1:, 1] = np.cumsum(step * np.sin(heading))
+    line = Polyline.of(pts, np.zeros(k - 1, bool))
+    x = rng.uniform(-spread, spread, 200) + pts[:, 0].mean()
+    y = rng.uniform(-spread, spread, 200) + pts[:, 1].mean()
+    # points on vertices and on the line itself: exact ties between neighbouring segments
+    x = np.concatenate([x, pts[:, 0]])
+    y = np.concatenate([y, pts[:, 1]])
+    for got, want in zip(project(line, x, y), _scan(line, x, y), strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_pruned_projection_on_town_frames() -> None:
+    from sffaudit.record import scenario_config
+    from sffaudit.rss.frames import WorldCache
+    from simulator.world import World
+
+    world = World(scenario_config("no"))
+    cache = WorldCache(world.road_map)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-50, 400, 3000)
+    y = rng.uniform(-50, 400, 3000)
+    for lane in range(0, world.road_map.n_lanes, 7):
+        line = cache.path(lane)
+        for got, want in zip(project(line, x, y), _scan(line, x, y), strict=True):
+            np.testing.assert_array_equal(got, want)

@@ -1,0 +1,79 @@
+"""The exact potential's slice skipping is safe: before the first "reachable" slice of a pair,
+its footprint centres really are farther apart than the sum of the circumradii (so the skipped
+slices add exactly 0), checked on every candidate pair of a real recorded town run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sffaudit.sff.audit as sff_audit
+from sffaudit.audit import AuditConfig, audit
+from sffaudit.log import read
+from sffaudit.sff import nb_kernels as nb
+from sffaudit.sff.claims import end_time, first_slice, n_slices
+
+SAMPLE = Path(__file__).resolve().parents[2] / "recordings" / "sample.mcap"
+
+
+@pytest.fixture(scope="module")
+def candidates(tmp_path_factory):
+    """(rows, lanes, config, ra, rb) of the sample run's exact pass, captured from the audit."""
+    seen = {}
+    real = sff_audit._exact
+
+    def capture(rows, lanes, config, ra, rb):
+        seen["args"] = (rows, lanes, config, ra, rb)
+        return real(rows, lanes, config, ra, rb)
+
+    sff_audit._exact = capture
+    try:
+        audit(read(SAMPLE), AuditConfig(rss=False))
+    finally:
+        sff_audit._exact = real
+    return seen["args"]
+
+
+def test_skipped_slices_never_overlap(candidates):
+    rows, lanes, config, ra, rb = candidates
+    assert ra.shape[0] > 1000
+    dt = config.dt_claim_s
+    k0 = first_slice(rows.t0_s[ra], dt)
+    count = n_slices(end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config), k0, dt)
+    rm, pl, po = rows.kernel_rows
+    largs = nb.lane_args(lanes)
+    kappa = nb._max_normal_rate(largs[0], largs[1], largs[2], largs[4])
+    skipped = 0
+    margin = np.inf
+    for q in range(0, ra.shape[0], 7):  # every 7th pair keeps the test quick
+        a, b = min(ra[q], rb[q]), max(ra[q], rb[q])
+        n = int(count[q])
+        t = (k0[q] + np.arange(n)) * dt
+        ta, tb = t - rm[a, nb.RT0], t - rm[b, nb.RT0]
+        k_s = nb._first_reachable_slice(rm, a, b, ta, tb, n, kappa, config.blend_m)
+        pa, pb = np.empty((3, n)), np.empty((3, n))
+        nb.fill_poses(rm, pl, po, a, config.blend_m, ta, n, *largs, pa)
+        nb.fill_poses(rm, pl, po, b, config.blend_m, tb, n, *largs, pb)
+        # the displacement bound itself, on every slice of both rows
+        for i, tau, pose in ((a, ta, pa), (b, tb, pb)):
+            g = nb.displacement_rate(rm, i, kappa, config.blend_m)
+            sigma = np.array(
+                [
+                    nb.distance(rm[i, nb.RV], rm[i, nb.RA], rm[i, nb.RREACT], rm[i, nb.RBRAKE], x)
+                    for x in tau
+                ]
+            )
+            moved = np.hypot(pose[0] - rm[i, nb.RX], pose[1] - rm[i, nb.RY])
+            assert (moved <= g * sigma + nb.REACH_SLACK_M).all(), (i, (moved - g * sigma).max())
+        if k_s == 0:
+            continue
+        rad = math.hypot(rm[a, nb.RHL], rm[a, nb.RHW]) + math.hypot(rm[b, nb.RHL], rm[b, nb.RHW])
+        dist = np.hypot(pa[0, :k_s] - pb[0, :k_s], pa[1, :k_s] - pb[1, :k_s])
+        assert (dist >= rad).all(), (q, k_s, dist.min(), rad)
+        margin = min(margin, float((dist - rad).min()))
+        skipped += k_s
+    assert skipped > 1000  # the test exercised the skip
+    assert margin > 0.0
