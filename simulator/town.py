@@ -233,6 +233,9 @@ class KernelGeometry(NamedTuple):
     hops: np.ndarray
 
 
+_GEOMETRY_CACHE: list[tuple[RoadMap, LaneGeometry]] = []  # (road map, its geometry), newest first
+
+
 @dataclass(frozen=True, eq=False)
 class LaneGeometry:
     """Flat per-lane arrays for the simulation kernels, derived from a RoadMap.
@@ -268,6 +271,19 @@ class LaneGeometry:
     next_hop: np.ndarray
     route_cost_m: np.ndarray
     toward: np.ndarray
+
+    @classmethod
+    def of(cls, rm: RoadMap) -> LaneGeometry:
+        """`from_road_map(rm)` with the defaults, cached for the last few road-map OBJECTS (a
+        policy builds this at every reset, ~0.6 s; the worlds of one process share their map).
+        Keyed by identity, so a map that is rebuilt (e.g. read from another log) gets its own."""
+        for cached_map, geometry in _GEOMETRY_CACHE:
+            if cached_map is rm:
+                return geometry
+        geometry = cls.from_road_map(rm)
+        _GEOMETRY_CACHE.insert(0, (rm, geometry))
+        del _GEOMETRY_CACHE[4:]
+        return geometry
 
     @classmethod
     def from_road_map(cls, rm: RoadMap, conflict_dist_m: float = 2.6) -> LaneGeometry:

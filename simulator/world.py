@@ -13,16 +13,17 @@ views of the copies, so it never aliases what the world changes later."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from dataclasses import dataclass, fields, is_dataclass
 
 import numpy as np
 from numba import njit
 
-from sffaudit.log import ActorFlag, ActorStates, Event, EventKind, TrafficLights
+from sffaudit.log import ActorFlag, ActorStates, Event, EventKind, RoadMap, TrafficLights
 from sffaudit.log.observation import Observation
 from simulator import collision, drivers, dynamics, lanekernels, lights, tracking
 from simulator.collision import _kernel as _contacts_kernel
-from simulator.config import ScenarioConfig
+from simulator.config import ScenarioConfig, TownConfig
 from simulator.drivers import _drive_kernel, param_vector
 from simulator.dynamics import bicycle_step_inplace
 from simulator.lanekernels import watch_sources
@@ -48,13 +49,34 @@ class StepResult:
     done: bool
 
 
+@functools.lru_cache(maxsize=4)
+def town_of(cfg: TownConfig) -> tuple[RoadMap, LaneGeometry]:
+    """The town of `cfg` and its lane geometry, built once per process (building takes about
+    0.6 s, and the benchmark makes a World per run). Shared between Worlds, so their arrays
+    are made read-only: nothing may write into the map."""
+    road_map = build_town(cfg)
+    geometry = LaneGeometry.of(road_map)
+    for obj in (road_map, geometry):
+        _freeze(obj)
+    return road_map, geometry
+
+
+def _freeze(obj: object) -> None:
+    """Mark every numpy array field of a dataclass read-only."""
+    if not is_dataclass(obj):
+        return
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+
+
 class World:
     """The bundled kinematic town with `config.n_npcs` NPCs and one externally driven ego."""
 
     def __init__(self, config: ScenarioConfig | None = None) -> None:
         self.config = config or ScenarioConfig()
-        self.road_map = build_town(self.config.town)
-        self.geometry = LaneGeometry.from_road_map(self.road_map)
+        self.road_map, self.geometry = town_of(self.config.town)
         self._params = param_vector(self.config.driver, self.config.aggression, self.config.dt_s)
         self._road_lanes = np.flatnonzero(self.road_map.junction < 0)
         self._specs = self.config.vehicle_specs()

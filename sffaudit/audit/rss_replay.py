@@ -204,7 +204,7 @@ def replay_rss(
         return None
     ego_dyn = ego_dyn or ego_vehicle_dynamics()
     other_dyn = other_dyn or other_vehicle_dynamics()
-    cache = WorldCache(log.road_map)
+    cache = WorldCache.of(log.road_map)
     lanes = ego_lanes(log, ego_col)
     ok = lanes >= 0
     frame = _frame_of_rows(cache, lanes, routes_ahead(log, ego_col, lanes))
@@ -282,7 +282,7 @@ def replay_rss_stepwise(
         return None
     ego_dyn = ego_dyn or ego_vehicle_dynamics()
     other_dyn = other_dyn or other_vehicle_dynamics()
-    cache = WorldCache(log.road_map)
+    cache = WorldCache.of(log.road_map)
     lanes = ego_lanes(log, ego_col)
     routes = routes_ahead(log, ego_col, lanes)
     checker = RssChecker(ego_dyn, other_dyn)

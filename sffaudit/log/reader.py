@@ -299,10 +299,25 @@ def _road_map(scan: _Scan, where: str, truncated: bool) -> RoadMap:
                 f"{where} ends before its town.json attachment, so nothing can be recovered."
             )
         raise LogFormatError(f"{where} has no town.json attachment; it is not an sffaudit log.")
+    for cached_raw, cached_map in _ROAD_MAPS:
+        if cached_raw == raw:
+            return cached_map
     d = _json_record(raw, f"{where}: town.json")
     if not isinstance(d, dict):
         raise LogFormatError(f"{where}: town.json is not a JSON object.")
-    return RoadMap.from_json_dict(d, source=f"{where}: town.json")
+    road_map = RoadMap.from_json_dict(d, source=f"{where}: town.json")
+    for value in vars(road_map).values():  # shared by every log with this town: read-only
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    _ROAD_MAPS.insert(0, (bytes(raw), road_map))
+    del _ROAD_MAPS[4:]
+    return road_map
+
+
+# The road maps of the last few town.json attachments read, newest first: logs of one town (a
+# benchmark's 800) share one RoadMap object, so the caches keyed by it (lane tables, RSS frames,
+# lane geometry) are built once per process instead of once per log.
+_ROAD_MAPS: list[tuple[bytes, RoadMap]] = []
 
 
 def _topic_payloads(

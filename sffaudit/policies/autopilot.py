@@ -47,7 +47,7 @@ class AutopilotPolicy:
 
     def reset(self, obs: Observation) -> None:
         if self._geometry is None or self._road_map is not obs.road_map:
-            self._geometry = LaneGeometry.from_road_map(obs.road_map)
+            self._geometry = LaneGeometry.of(obs.road_map)
             self._road_map = obs.road_map
         self._params = param_vector(
             self.driver, AggressionLevel.named("no"), obs.dt_s, random_lane_changes=False

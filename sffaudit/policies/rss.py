@@ -66,7 +66,7 @@ class RssPolicy:
 
     def _world_cache(self, obs: Any) -> WorldCache:
         if self._cache is None or self._cache.road_map is not obs.road_map:
-            self._cache = WorldCache(obs.road_map)
+            self._cache = WorldCache.of(obs.road_map)
         return self._cache
 
 

@@ -252,7 +252,7 @@ class SffPolicy:
             from simulator.town import LaneGeometry
 
             self._lanes = build_lane_table(rm, self.config.lane_step_m, self.config.path_lanes)
-            self._geom = LaneGeometry.from_road_map(rm)
+            self._geom = LaneGeometry.of(rm)
             self._toward = self._geom.toward
             self._stop_s = np.full(rm.n_lanes, -1.0)
             self._stop_signal = np.zeros(rm.n_lanes, dtype=np.int64)

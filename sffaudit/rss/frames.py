@@ -178,6 +178,19 @@ class Frame:
 class WorldCache:
     """Frames, lane paths and their crossings for one road map, built on first use."""
 
+    @classmethod
+    def of(cls, road_map: RoadMap) -> WorldCache:
+        """A cache of `road_map` with the default reach, shared by everyone who asks for the
+        same road-map OBJECT (the audit of each log of one town reuses the frames, paths and
+        crossings already built; they depend on the map alone)."""
+        for cached_map, cache in _SHARED:
+            if cached_map is road_map:
+                return cache
+        cache = cls(road_map)
+        _SHARED.insert(0, (road_map, cache))
+        del _SHARED[4:]
+        return cache
+
     def __init__(self, road_map: RoadMap, horizon_m: float = 200.0, path_m: float = 80.0):
         self.road_map = road_map
         self.horizon_m = horizon_m
@@ -258,3 +271,6 @@ class WorldCache:
         ok = (ids >= 0) & (ids < self.n_signals)
         out[:, ids[ok]] = light_state[:, ok]
         return out
+
+
+_SHARED: list[tuple[RoadMap, WorldCache]] = []  # (road map, its shared cache), newest first

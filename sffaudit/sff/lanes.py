@@ -121,10 +121,21 @@ def _default_successors(road_map: RoadMap, H: np.ndarray, vstart: np.ndarray) ->
 
 def as_lane_table(road_map: RoadMap | LaneTable | None, lane_step_m: float, path_lanes: int
                   ) -> LaneTable | None:
-    """Pass a `LaneTable` through, build one from a `RoadMap` (prepare once per map if you can)."""
+    """Pass a `LaneTable` through, build one from a `RoadMap`; the tables of the last few
+    road-map objects are kept (the audits of one town's logs share one map object)."""
     if road_map is None or isinstance(road_map, LaneTable):
         return road_map
-    return build_lane_table(road_map, lane_step_m, path_lanes)
+    key = (float(lane_step_m), int(path_lanes))
+    for cached_map, cached_key, table in _TABLES:
+        if cached_map is road_map and cached_key == key:
+            return table
+    table = build_lane_table(road_map, lane_step_m, path_lanes)
+    _TABLES.insert(0, (road_map, key, table))
+    del _TABLES[4:]
+    return table
+
+
+_TABLES: list[tuple[RoadMap, tuple[float, int], LaneTable]] = []  # newest first
 
 
 def frame_pose(lt: LaneTable, tabs: Mapping[str, Any] | None, lane: Any, s: Any, d: Any
