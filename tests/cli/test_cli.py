@@ -138,6 +138,9 @@ def test_record_interrupted_with_ctrl_c_closes_the_file(tmp_path: Path) -> None:
         env=ENV,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        # SIGINT back to its default in the child: a runner started as a background job
+        # ignores SIGINT, and Python then installs no KeyboardInterrupt handler
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 1_000_000):

@@ -114,10 +114,20 @@ with RunWriter({path!r}, make_meta(), make_road_map(), chunk_size=2048) as w:
 """
 
 
+def _default_sigint() -> None:
+    """In the child: SIGINT back to its default, so Python installs its KeyboardInterrupt
+    handler even when the test runner was started with SIGINT ignored (a background job)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run_child(path: Path, sig: int) -> None:
     code = _CHILD.format(here=str(HERE), path=str(path))
     proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
     )
     try:
         assert proc.stdout is not None
