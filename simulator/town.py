@@ -12,6 +12,7 @@ says 0 for north-south approaches and 1 for east-west ones.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -233,9 +234,6 @@ class KernelGeometry(NamedTuple):
     hops: np.ndarray
 
 
-_GEOMETRY_CACHE: list[tuple[RoadMap, LaneGeometry]] = []  # (road map, its geometry), newest first
-
-
 @dataclass(frozen=True, eq=False)
 class LaneGeometry:
     """Flat per-lane arrays for the simulation kernels, derived from a RoadMap.
@@ -276,14 +274,8 @@ class LaneGeometry:
     def of(cls, rm: RoadMap) -> LaneGeometry:
         """`from_road_map(rm)` with the defaults, cached for the last few road-map OBJECTS (a
         policy builds this at every reset, ~0.6 s; the worlds of one process share their map).
-        Keyed by identity, so a map that is rebuilt (e.g. read from another log) gets its own."""
-        for cached_map, geometry in _GEOMETRY_CACHE:
-            if cached_map is rm:
-                return geometry
-        geometry = cls.from_road_map(rm)
-        _GEOMETRY_CACHE.insert(0, (rm, geometry))
-        del _GEOMETRY_CACHE[4:]
-        return geometry
+        RoadMap hashes by identity, so a map that is rebuilt gets its own."""
+        return _geometry_of(rm)
 
     @classmethod
     def from_road_map(cls, rm: RoadMap, conflict_dist_m: float = 2.6) -> LaneGeometry:
@@ -371,6 +363,11 @@ class LaneGeometry:
         f = (s_m - self.s[i]) / np.maximum(self.s[i + 1] - self.s[i], 1e-12)
         xy = p0 + seg * f[:, None]
         return xy[:, 0], xy[:, 1], np.arctan2(seg[:, 1], seg[:, 0])
+
+
+@functools.lru_cache(maxsize=4)
+def _geometry_of(rm: RoadMap) -> LaneGeometry:
+    return LaneGeometry.from_road_map(rm)
 
 
 def _toward(rm: RoadMap, cost: np.ndarray) -> np.ndarray:

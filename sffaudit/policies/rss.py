@@ -11,6 +11,7 @@ dangerous) actor and the RSS numbers.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -87,16 +88,10 @@ def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResul
     return res, np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e])
 
 
-_ROWS: dict[int, tuple[object, np.ndarray]] = {}
-
-
+@functools.lru_cache(maxsize=8)
 def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
-    """`dynamics_vector(dyn)`, cached per dynamics object (it is built every step)."""
-    hit = _ROWS.get(id(dyn))
-    if hit is None or hit[0] is not dyn:
-        hit = (dyn, dynamics_vector(dyn))
-        _ROWS[id(dyn)] = hit
-    return hit[1]
+    """`dynamics_vector(dyn)`, cached (it is needed every step; callers copy it)."""
+    return dynamics_vector(dyn)
 
 
 def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) -> Decision:

@@ -18,6 +18,7 @@ time of both vehicles' occupation of the conflict area. Only the longitudinal re
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -273,21 +274,15 @@ def check(
     )
 
 
-_SAFE: dict[int, tuple[object, ProperResponse]] = {}
-
-
+@functools.lru_cache(maxsize=8)
 def _safe_response(ego_dyn: RssDynamics, accel: float, lat_accel: float) -> ProperResponse:
-    """The response when nothing is dangerous (cached per dynamics object: built every step)."""
-    hit = _SAFE.get(id(ego_dyn))
-    if hit is None or hit[0] is not ego_dyn:
-        hit = (ego_dyn, ProperResponse(
-            is_safe=True, dangerous_ids=(), lon_response=LON_NONE, lat_left_response=LAT_NONE,
-            lat_right_response=LAT_NONE, lon_min_mps2=-float(ego_dyn.alpha_lon_brake_max),
-            lon_max_mps2=accel, lat_left_min_mps2=UNBOUNDED_MPS2, lat_left_max_mps2=lat_accel,
-            lat_right_min_mps2=UNBOUNDED_MPS2, lat_right_max_mps2=lat_accel,
-        ))
-        _SAFE[id(ego_dyn)] = hit
-    return hit[1]
+    """The response when nothing is dangerous (cached: it is built every step)."""
+    return ProperResponse(
+        is_safe=True, dangerous_ids=(), lon_response=LON_NONE, lat_left_response=LAT_NONE,
+        lat_right_response=LAT_NONE, lon_min_mps2=-float(ego_dyn.alpha_lon_brake_max),
+        lon_max_mps2=accel, lat_left_min_mps2=UNBOUNDED_MPS2, lat_left_max_mps2=lat_accel,
+        lat_right_min_mps2=UNBOUNDED_MPS2, lat_right_max_mps2=lat_accel,
+    )
 
 
 def resolve_response(

@@ -13,6 +13,7 @@ log), never module state. Polylines are float64 (K, 2) with per-segment arrays f
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -183,13 +184,7 @@ class WorldCache:
         """A cache of `road_map` with the default reach, shared by everyone who asks for the
         same road-map OBJECT (the audit of each log of one town reuses the frames, paths and
         crossings already built; they depend on the map alone)."""
-        for cached_map, cache in _SHARED:
-            if cached_map is road_map:
-                return cache
-        cache = cls(road_map)
-        _SHARED.insert(0, (road_map, cache))
-        del _SHARED[4:]
-        return cache
+        return _shared_cache(road_map)
 
     def __init__(self, road_map: RoadMap, horizon_m: float = 200.0, path_m: float = 80.0):
         self.road_map = road_map
@@ -273,4 +268,7 @@ class WorldCache:
         return out
 
 
-_SHARED: list[tuple[RoadMap, WorldCache]] = []  # (road map, its shared cache), newest first
+
+@functools.lru_cache(maxsize=4)
+def _shared_cache(road_map: RoadMap) -> WorldCache:
+    return WorldCache(road_map)  # RoadMap hashes by identity

@@ -19,6 +19,7 @@ Works for numpy arrays and (differentiably in s, d, x, y) for torch tensors.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -125,17 +126,12 @@ def as_lane_table(road_map: RoadMap | LaneTable | None, lane_step_m: float, path
     road-map objects are kept (the audits of one town's logs share one map object)."""
     if road_map is None or isinstance(road_map, LaneTable):
         return road_map
-    key = (float(lane_step_m), int(path_lanes))
-    for cached_map, cached_key, table in _TABLES:
-        if cached_map is road_map and cached_key == key:
-            return table
-    table = build_lane_table(road_map, lane_step_m, path_lanes)
-    _TABLES.insert(0, (road_map, key, table))
-    del _TABLES[4:]
-    return table
+    return _cached_table(road_map, float(lane_step_m), int(path_lanes))
 
 
-_TABLES: list[tuple[RoadMap, tuple[float, int], LaneTable]] = []  # newest first
+@functools.lru_cache(maxsize=4)
+def _cached_table(road_map: RoadMap, lane_step_m: float, path_lanes: int) -> LaneTable:
+    return build_lane_table(road_map, lane_step_m, path_lanes)  # RoadMap hashes by identity
 
 
 def frame_pose(lt: LaneTable, tabs: Mapping[str, Any] | None, lane: Any, s: Any, d: Any
