@@ -11,19 +11,17 @@ dangerous) actor and the RSS numbers.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
 
 from sffaudit.log import ActorKind, Decision
-from sffaudit.rss import kernels as kn
 from sffaudit.rss.check import (
     RssChecker,
     RssResult,
     binding_rows,
-    dynamics_vector,
+    standing_dynamics_matrix,
 )
 from sffaudit.rss.constellation import NOT_RELEVANT, TYPE_NAMES
 from sffaudit.rss.dynamics import RssDynamics, ego_vehicle_dynamics, other_vehicle_dynamics
@@ -81,17 +79,9 @@ def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResul
     cons = cons.take(cons.type != NOT_RELEVANT)
     st, e = obs.states, obs.ego_index
     o = cons.object_index
-    # (M, 10) others' dynamics, accel max 0 for those standing (check.standing_dynamics_matrix)
-    other = np.repeat(_dynamics_row(checker.other_dyn)[None, :], o.shape[0], axis=0)
-    other[np.abs(st.speed[o]) < 0.01, kn.ACC] = 0.0
+    other = standing_dynamics_matrix(checker.other_dyn, st.speed[o])
     res = checker.check(cons, int(obs.step), other)
     return res, np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e])
-
-
-@functools.lru_cache(maxsize=8)
-def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
-    """`dynamics_vector(dyn)`, cached (it is needed every step; callers copy it)."""
-    return dynamics_vector(dyn)
 
 
 def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) -> Decision:

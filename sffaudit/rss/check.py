@@ -330,9 +330,20 @@ def standing_dynamics_matrix(
 ) -> np.ndarray:
     """(M, 10) dynamics of M objects: `dyn` with accel max 0 for those standing still (the
     matrix form of `dynamics.standing_other_dynamics`, without building an RssDynamics)."""
-    mat = dynamics_matrix(dyn, int(np.shape(speed_mps)[0]))
+    m = int(np.shape(speed_mps)[0])
+    try:
+        mat = np.repeat(_dynamics_row(dyn)[None, :], m, axis=0)  # scalar dynamics: cached row
+    except TypeError:  # array fields are unhashable
+        mat = dynamics_matrix(dyn, m)
     mat[np.abs(speed_mps) < standing_below_mps, kn.ACC] = 0.0
     return mat
+
+
+@functools.lru_cache(maxsize=8)
+def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
+    """`dynamics_vector(dyn)` of hashable (scalar) dynamics, cached: the RSS policy needs it
+    every step. Callers copy it."""
+    return dynamics_vector(dyn)
 
 
 @njit(cache=True)
