@@ -21,10 +21,20 @@ Every step:
    `with_force=True` (then on steps with rho > 0); otherwise both are recorded as zeros and the
    term `force_computed` is 0 (the audit recomputes them from the log anyway).
 
-Junctions need no extra rule: crossing and oncoming traffic claims along its lanes through the
-connectors. Against deadlock a bounded creep rule (documented on `SffTuning`) lets a stopped ego
-creep forward slowly when only STOPPED actors block it and its creeping claim stays clear of
-them with the audit-size margin.
+Crossing and oncoming traffic claims along its lanes through the connectors; a few rules on
+top (documented on `SffTuning`) cover what claims that assume braking cannot foresee:
+- junction holds (`_box_hold`): a blocked exit, a light runner or the entry gate hold the ego
+  at the entry; a too-short gap to traffic with the way (timed from its speed, and from its
+  acceleration when it moves off on green) makes the ego enter on green and wait before the
+  conflict zone, as a left-turner does, instead of losing the phase at the line;
+- cut-in ghosts (`sff_cutin`): an actor that signals a lane change onto the ego's path also
+  claims the lane it moves into, so the ego yields before the actor swings across;
+- escapes: an unavoidable overlap with an actor behind the ego, or (crossing escape) with one
+  coming at its side while its front is already in that actor's corridor, is left by the
+  least rise (accelerating out of the way), never by driving across a red or yellow line;
+- against deadlock a bounded creep rule lets a stopped ego creep forward slowly when only
+  STOPPED actors block it and its creeping claim stays clear of them with the audit-size
+  margin.
 
 Speed: the per-step rules run as numba kernels over the observation's arrays (`sff_kernels`),
 the potential as one kernel call over the rows near the ego (`sffaudit.sff.ego_rho_for_rows`);
@@ -46,6 +56,7 @@ from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorKind, ActorStates, Decision, LightState
 from sffaudit.policies import sff_kernels as kernels
 from sffaudit.policies.base import Observation
+from sffaudit.policies.sff_cutin import cut_in_ghosts
 from sffaudit.policies.sff_lateral import lane_change_pose, lane_change_s, pure_pursuit
 from sffaudit.policies.sff_nominal import Nominal, NominalParams, RoutePath
 from sffaudit.policies.sff_select import Selection, candidate_grid
@@ -62,6 +73,15 @@ from sffaudit.sff import (
 )
 
 DEFAULT_SFF = {"margin_m": 0.6}
+# Deceleration [m/s^2] that shapes the approach to a gap-rule waiting point (`held_nominal`).
+WAIT_APPROACH_MPS2 = 1.0
+# What a junction hold says after "holding X m" in a rationale, by rule (`SffPolicy._box_hold`).
+HOLD_REASONS = {
+    "box": "before the junction: its exit is blocked",
+    "runner": "before the junction: a light runner is coming",
+    "gate": "before the junction: crossing traffic claims the way",
+    "gap": "before a conflict zone: yielding to traffic that reaches it first",
+}
 # The trained checkpoint that ships with the package (`python -m sffaudit.predictor.reproduce`).
 SHIPPED_PREDICTOR = Path(__file__).resolve().parent.parent / "predictor" / "predictor.pt"
 
@@ -83,13 +103,22 @@ class SffTuning:
     the ego's length plus box_room_m free of actors slower than box_slow_mps (box_room_m < 0:
     off). side_escape_mps [m/s]: below this speed an unavoidable overlap with a moving actor
     beside the ego is left by the least rise (accelerating away allowed), not full braking
-    (0: off). entry_reaction_s [s] and entry_heading_rad [rad]: gap acceptance before a
-    junction, see `SffReferencePolicy._entry_gate_blocked` (0 s: off); runner_horizon_s [s]
-    and runner_brake_mps2 [m/s^2]: hold before a junction a light runner approaches, see
+    (0: off). cross_escape_sin: the same for a moving actor whose heading crosses the ego's at
+    an angle with |sin| above this while the ego's front is already in its corridor (it comes
+    at the ego's side, braking leaves the ego in its way; 0: off). light_caps_accel: while the
+    nominal stops for a red or yellow light no candidate exceeds it (the potential may ask for
+    more braking, never for running the light: a car closing from behind is not escaped
+    across the stop line). entry_reaction_s [s] and
+    entry_heading_rad [rad]: gap acceptance before a junction, see
+    `SffReferencePolicy._entry_gate_blocked` (0 s: off); runner_horizon_s [s] and
+    runner_brake_mps2 [m/s^2]: hold before a junction a light runner approaches, see
     `SffReferencePolicy._runner_coming` (0 s: off); gap_margin_s [s] and gap_accel_mps2
     [m/s^2]: gap acceptance from the others' next connectors, see
-    `SffReferencePolicy._gap_too_short` (< 0: off). Nominal speed and light handling: see
-    `NominalParams`.
+    `SffReferencePolicy._gap_clash` (< 0: off); gap_start_accel_mps2 [m/s^2]: the gap rule
+    times an actor accelerating harder than this with its acceleration, and counts it from a
+    standing start (< 0: every actor at constant speed, from 1 m/s). cut_in_cue_rad [rad]:
+    ghosts of actors signalling a lane change onto the ego's path, see `sff_cutin` (< 0: off).
+    Nominal speed and light handling: see `NominalParams`.
     """
 
     decay: float = 0.9
@@ -118,6 +147,10 @@ class SffTuning:
     runner_brake_mps2: float = 1.0
     gap_margin_s: float = 1.0
     gap_accel_mps2: float = 2.0
+    gap_start_accel_mps2: float = 0.3
+    cut_in_cue_rad: float = 0.01
+    cross_escape_sin: float = 0.3
+    light_caps_accel: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.decay <= 1.0:
@@ -286,11 +319,11 @@ class SffPolicy:
     def decide(self, obs: Observation) -> Decision:
         if self._lanes is None or self._map_id != id(obs.road_map):
             self.reset(obs)
-        st, e, tun, tab = obs.states, obs.ego_index, self.tuning, self._tables
+        st_obs, e, tun, tab = obs.states, obs.ego_index, self.tuning, self._tables
         self._lights = obs.lights
-        spec = obs.vehicle_specs[str(int(st.kind[e]))]
-        v = float(st.speed[e])
-        lane = int(st.lane[e])
+        spec = obs.vehicle_specs[str(int(st_obs.kind[e]))]
+        v = float(st_obs.speed[e])
+        lane = int(st_obs.lane[e])
         s_m = float(obs.lane_s_m[e])
         lanes, starts, lc = kernels.route_path(
             tab.succ_start, tab.succ, tab.left, tab.right, tab.lane_len_m, tab.toward,
@@ -298,12 +331,15 @@ class SffPolicy:
             self.config.path_lanes,
         )  # fmt: skip
         path = RoutePath(lanes, starts, lc)
+        st, src = self._with_ghosts(obs, path)
         nominal = self._nominal(obs, path, v, spec)
         a_nom = nominal.accel_mps2
         jerk_step = tun.jerk_mps3 * obs.dt_s
         if v < 0.05:  # at standstill a brake command is only a hold: release it at once
             self._prev_accel = max(self._prev_accel, 0.0)
         grid, i_nom = self._candidates(a_nom, spec, jerk_step)
+        if tun.light_caps_accel and nominal.light >= 0:  # no escape past a red/yellow line
+            grid = grid[: i_nom + 1]
         creep = self._blocked_s >= tun.creep_after_s and v < tun.creep_speed_mps
         accels = np.append(grid, st.accel[e])
         rows, n_near = self._near(st, e, float(accels.max()))
@@ -312,14 +348,14 @@ class SffPolicy:
         index, adm, rise, target, binding, smoothed, hit_ids, hit_rho, rho_nom, n_adm = (
             kernels.select_step(
                 grid, i_nom, rho_all, rows, e, st.id, st.x, st.y, st.yaw, st.speed, st.length,
-                self._prev_ids, self._prev_rho, self._prev_accel, jerk_step, tun.decay,
-                self.config.tol, tun.side_escape_mps,
+                st.width, self._prev_ids, self._prev_rho, self._prev_accel, jerk_step, tun.decay,
+                self.config.tol, tun.side_escape_mps, tun.cross_escape_sin,
             )
         )  # fmt: skip
         sel = Selection(index, adm, rise, target, binding, smoothed)
         creeping = False
         if creep and a_nom > 0 and grid[index] <= 0.0:
-            index, creeping = self._creep_index(obs, rows, grid, rho, sel, path.lanes)
+            index, creeping = self._creep_index(obs, st, rows, grid, rho, sel, path.lanes)
             if creeping:  # the positive pairs of the creeping candidate instead
                 ids = st.id[rows[1:]]
                 hit = rho[index] > 0.0
@@ -327,19 +363,27 @@ class SffPolicy:
                 hit_ids, hit_rho = ids[hit][order], rho[index][hit][order]
         a = float(grid[index])
         self._prev_ids, self._prev_rho = hit_ids, hit_rho
-        steer = self._steer(obs, path, v, spec, a, st, e, lane, s_m)
+        steer = self._steer(obs, path, v, spec, a, st_obs, e, lane, s_m)
         self._update_blocked(obs, v, a_nom, a, sel, rows, st)
         self._prev_accel = a
-        col = sel.binding
-        rho_b = float(rho[index, col]) if col >= 0 else 0.0
-        row_b = int(rows[col + 1]) if col >= 0 else -1
         terms = {
             "rho_nominal": rho_nom,
             "rise": float(sel.rise[index]),
             "n_admissible": float(n_adm),
             "n_near": float(n_near),
         }
+        row_b, rho_b = _binding(rows, src, rho[index], sel.binding, terms)
         return self._decision(obs, nominal, a, steer, sel, row_b, rho_b, path, creeping, terms)
+
+    def _with_ghosts(self, obs: Observation, path: RoutePath) -> tuple[ActorStates, np.ndarray]:
+        """The observation's states with the cut-in ghosts appended (`sff_cutin`), and the
+        real row of every row."""
+        st = obs.states
+        if self.tuning.cut_in_cue_rad < 0.0:
+            return st, np.arange(st.n, dtype=np.int64)
+        return cut_in_ghosts(
+            st, obs.ego_index, obs.road_map, obs.lane_s_m, path.lanes, self.tuning.cut_in_cue_rad
+        )
 
     # ------------------------------------------------------------------ pieces
     def _nominal(
@@ -362,36 +406,45 @@ class SffPolicy:
             tun.curve_brake_frac, tun.stop_brake_frac, tun.stop_gap_m,
         )  # fmt: skip
         nom = kernels.nominal_accel(*args, math.inf)
-        hold_m = self._box_hold(obs, path, nom[0])
+        hold_m, reason = self._box_hold(obs, path, nom[0])
         if math.isfinite(hold_m):
             nom = kernels.nominal_accel(*args, hold_m)
-        return Nominal(*nom)
+        return held_nominal(Nominal(*nom), hold_m, reason, v, tun)
 
-    def _box_hold(self, obs: Observation, path: RoutePath, a_nom: float) -> float:
-        """Front bumper to the entry of the next junction on the path [m] when the ego must not
-        enter it yet, inf when it may (or is already inside, or is held anyway). Must not:
-        it could not clear the box (a slow actor on the connector, or no room for the ego plus
-        `box_room_m` behind the last slow actor at the start of the exit lane; off when
-        box_room_m < 0), or one of the gap rules says wait: a light runner approaches (see
-        `SffTuning`, runner_*), the gap to a conflicting actor's connector is too short
-        (gap_*), or the entry gate: the ego's claim with the longer reaction time
+    def _box_hold(
+        self, obs: Observation, path: RoutePath, a_nom: float
+    ) -> tuple[float, str]:
+        """(front bumper to where the ego must hold [m], why: the rest of the rationale after
+        "holding X m"), (inf, "") when it need not. At the entry of the next junction on the
+        path (before it is inside) when: it could not clear the box (a slow actor on the
+        connector, or no room for the ego plus `box_room_m` behind the last slow actor at the
+        start of the exit lane; off when box_room_m < 0), a light runner approaches (see
+        `SffTuning`, runner_*), or the entry gate: the ego's claim with the longer reaction time
         entry_reaction_s (holding max(a_nom, 0); long enough to cross the junction) overlaps
         the claim of a moving actor crossing or oncoming (heading differs by more than
-        entry_heading_rad, not on the ego's path). The gap rules apply only where a
-        comfortable stop before the entry is still possible. `SffReferencePolicy` spells
-        every rule out in numpy; `sff_kernels.junction_hold` runs them."""
+        entry_heading_rad, not on the ego's path); these two only where a comfortable stop
+        before the entry is still possible. Else, before the junction or inside it, at the
+        start of the first conflict zone on the ego's connector whose gap is too short
+        (gap_*): the ego enters on green and waits there, as a left-turner does, if it can
+        still stop there (at its maximum braking: a clash is worth a firm stop).
+        `SffReferencePolicy` spells every rule out in numpy; `sff_kernels.junction_hold` runs
+        them."""
         st, e, tun, tab = obs.states, obs.ego_index, self.tuning, self._tables
-        comfort_mps2 = float(obs.vehicle_specs[str(int(st.kind[e]))]["comfort_brake_mps2"])
-        d_entry, blocked, gate = kernels.junction_hold(
+        spec = obs.vehicle_specs[str(int(st.kind[e]))]
+        comfort_mps2 = float(spec["comfort_brake_mps2"])
+        d_entry, rule, gate, d_wait = kernels.junction_hold(
             path.lanes, path.start_m, a_nom, e, st.speed, st.accel, st.yaw, st.length, st.lane,
             obs.lane_s_m, obs.next_connector, obs.lights.state, tab.junction,
             tab.signal_junction, tab.lane_len_m, self._stop_s, self._stop_signal, tab.conflict,
             tab.zone_in, tab.zone_out, comfort_mps2, tun.stop_gap_m, tun.box_room_m,
             tun.box_slow_mps, tun.entry_reaction_s, tun.entry_heading_rad, tun.runner_horizon_s,
-            tun.runner_brake_mps2, tun.gap_margin_s, tun.gap_accel_mps2,
+            tun.runner_brake_mps2, tun.gap_margin_s, tun.gap_accel_mps2, tab.vlim,
+            tun.gap_start_accel_mps2, float(spec["max_brake_mps2"]),
         )  # fmt: skip
-        if blocked:
-            return d_entry
+        if rule == kernels.HOLD_BOX:
+            return d_entry, HOLD_REASONS["box"]
+        if rule == kernels.HOLD_RUNNER:
+            return d_entry, HOLD_REASONS["runner"]
         if gate.shape[0]:  # the entry gate: the ego's long-reaction claim against crossers
             rho = ego_rho_for_rows(
                 st, gate, self._lanes, self.config, accels_mps2=np.array([max(a_nom, 0.0)]),
@@ -400,8 +453,10 @@ class SffPolicy:
                 ego_path=path.lanes,
             )  # fmt: skip
             if rho.max() > 0.0:
-                return d_entry
-        return math.inf
+                return d_entry, HOLD_REASONS["gate"]
+        if math.isfinite(d_wait):
+            return d_wait, HOLD_REASONS["gap"]
+        return math.inf, ""
 
     def _candidates(
         self, a_nom: float, spec: Mapping[str, Any], jerk_step: float
@@ -547,6 +602,7 @@ class SffPolicy:
     def _creep_index(
         self,
         obs: Observation,
+        st: ActorStates,
         rows: np.ndarray,
         grid: np.ndarray,
         rho: np.ndarray,
@@ -555,8 +611,8 @@ class SffPolicy:
     ) -> tuple[int, bool]:
         """Bounded creep: the smallest candidate >= creep_accel whose rise comes only from
         stopped actors (never from a moving one) and whose claim, with the audit-size footprint
-        margin (SffConfig's default), overlaps nobody's; (index, True) or the selection's own."""
-        st = obs.states
+        margin (SffConfig's default), overlaps nobody's; (index, True) or the selection's own.
+        `st`: the states `rows` index (the observation's, cut-in ghosts appended)."""
         moving = st.speed[rows[1:]] > 0.2
         ok = np.flatnonzero(grid >= self.tuning.creep_accel_mps2 - 1e-9)
         if ok.size == 0:
@@ -695,6 +751,38 @@ class SffPolicy:
         )
 
 
+def held_nominal(nom: Nominal, hold_m: float, reason: str, v_mps: float, tun: SffTuning) -> Nominal:
+    """The nominal with the junction hold's reason; at a gap-rule waiting point (hold_m [m]
+    ahead of the front bumper) also the approach: at most sqrt(2 * WAIT_APPROACH_MPS2 * d) at
+    distance d to the stop point, so that a short approach from a standstill (entering the
+    junction to wait in it) needs no late, jerk-limited braking."""
+    if reason == HOLD_REASONS["gap"]:
+        d_m = max(hold_m - tun.stop_gap_m, 0.0)
+        a = tun.speed_gain_per_s * (math.sqrt(2.0 * WAIT_APPROACH_MPS2 * d_m) - v_mps)
+        if a < nom.accel_mps2:
+            nom = dataclasses.replace(nom, accel_mps2=a, stop_dist_m=d_m, light=-1, held=True)
+    return dataclasses.replace(nom, hold_reason=reason if nom.held else "")
+
+
+def _binding(
+    rows: np.ndarray, src: np.ndarray, rho_chosen: np.ndarray, col: int, terms: dict[str, float]
+) -> tuple[int, float]:
+    """(row of the observation, rho with it) of the binding pair, column `col` of `rows[1:]`
+    (-1 none; rho_chosen (M,) the chosen candidate's potentials). A ghost binds as its actor with
+    the actor's own rho (the value the audit recomputes; 0 when the actor itself was pruned);
+    terms then gets cut_in = 1 and cut_in_rho, the ghost's rho."""
+    if col < 0:
+        return -1, 0.0
+    row = int(rows[col + 1])
+    real = int(src[row])
+    if real == row:
+        return row, float(rho_chosen[col])
+    terms["cut_in"] = 1.0
+    terms["cut_in_rho"] = float(rho_chosen[col])
+    own = np.flatnonzero(rows[1:] == real)
+    return real, float(rho_chosen[own[0]]) if own.size else 0.0
+
+
 def _direction(st: ActorStates, e: int, row: int) -> str:
     dx, dy = st.x[row] - st.x[e], st.y[row] - st.y[e]
     c, s = math.cos(st.yaw[e]), math.sin(st.yaw[e])
@@ -717,7 +805,7 @@ def _rationale(
     st, e = obs.states, obs.ego_index
     a_nom = nominal.accel_mps2
     if nominal.held:
-        why = f"holding {nominal.stop_dist_m:.1f} m before the junction: its exit is blocked"
+        why = f"holding {nominal.stop_dist_m:.1f} m {nominal.hold_reason or HOLD_REASONS['box']}"
     elif nominal.light >= 0:
         light = LightState(nominal.light).name.lower()
         why = f"stopping for {light} in {nominal.stop_dist_m:.1f} m"
@@ -733,6 +821,9 @@ def _rationale(
         f"{name} #{int(st.id[row_b])}, {terms['gap_m']:.1f} m {_direction(st, e, row_b)}, "
         f"closing at {terms['closing_mps']:.1f} m/s"
     )
+    if terms.get("cut_in", 0.0) > 0.0:  # the binding claim is the actor's cut-in ghost
+        rho_b = terms["cut_in_rho"]
+        who += ", signalling a lane change into my path (its claim placed there)"
     if creeping:
         return f"creeping at {a:+.1f} m/s2 past stopped {who} (rho = {rho_b:.2f} m2s)"
     verb = (

@@ -8,7 +8,7 @@ bit-identical results and the policy's decisions do not depend on which one runs
 | `route_path` | `sff_nominal.route_path` |
 | `nominal_accel` | `sff_nominal.nominal_accel` |
 | `yellow_update` | the yellow-light decision of `SffReferencePolicy._nominal` |
-| `junction_hold` | `SffReferencePolicy._box_hold`: box, `_runner_coming`, `_gap_too_short` |
+| `junction_hold` | `SffReferencePolicy._box_hold`: box, `_runner_coming`, `_gap_wait` |
 | `entry_gate_rows` | the actors of `SffReferencePolicy._entry_gate_blocked` |
 | `candidate_grid` | `sff_select.candidate_grid` |
 | `near_rows` | `SffReferencePolicy._near` |
@@ -32,6 +32,16 @@ from numba import njit
 
 _RED, _YELLOW = 0, 1  # LightState.RED, LightState.YELLOW
 _TWO_PI = 2.0 * math.pi
+# The gap rule times actors accelerating harder than the tuning's gap_start_accel_mps2 with
+# that acceleration held (up to their connector's speed limit), and counts them from
+# GAP_START_MPS [m/s] (a green start); every other actor at constant speed, from 1 m/s.
+GAP_START_MPS = 0.05
+# junction_hold's rules that hold the ego at the junction's entry
+HOLD_BOX, HOLD_RUNNER = 1, 2
+# Crossing escape: an actor whose corridor (its heading line widened by both half widths)
+# starts on the ego's heading line more than CROSS_FRONT_M [m] behind the ego's front bumper
+# comes at the ego's side: braking leaves the ego in its way, accelerating out is allowed.
+CROSS_FRONT_M = 0.5
 
 
 @njit(cache=True, inline="always")
@@ -332,6 +342,20 @@ def runner_coming(
 
 
 @njit(cache=True, error_model="numpy")
+def arrival_s(d_m: float, v_mps: float, a_mps2: float, v_cap_mps: float) -> float:
+    """Time [s] to cover d_m [m] from speed v_mps accelerating at a_mps2 (>= 0) up to
+    v_cap_mps (>= v_mps), then at constant speed; at least 0.5 m/s (the gap rule's floor)."""
+    v = _pmax(v_mps, 0.5)
+    if not a_mps2 > 0.0:
+        return d_m / v
+    t_acc = (v_cap_mps - v_mps) / a_mps2
+    d_acc = v_mps * t_acc + 0.5 * a_mps2 * t_acc * t_acc
+    if d_m <= d_acc:
+        return (math.sqrt(v_mps * v_mps + 2.0 * a_mps2 * d_m) - v_mps) / a_mps2
+    return t_acc + (d_m - d_acc) / _pmax(v_cap_mps, 0.5)
+
+
+@njit(cache=True, error_model="numpy")
 def gap_too_short(
     conn: int,
     d_entry_m: float,
@@ -351,21 +375,29 @@ def gap_too_short(
     zone_out: np.ndarray,
     gap_margin_s: float,
     gap_accel_mps2: float,
-) -> bool:
-    """Whether a moving actor's connector conflicts with `conn` within gap_margin_s of the
-    ego (SffReferencePolicy._gap_too_short after its comfortable-stop test)."""
+    accel: np.ndarray,
+    speed_limit: np.ndarray,
+    gap_start_accel_mps2: float,
+) -> float:
+    """Arc length [m] on `conn` where the first conflict zone with a moving actor the ego
+    would meet within gap_margin_s begins, inf if none (SffReferencePolicy._gap_clash)."""
     n_lanes = junction.shape[0]
     v_e = speed[e]
     len_e = length[e]
     a = gap_accel_mps2
     m = gap_margin_s
+    first = math.inf
     for i in range(speed.shape[0]):
         ln = lane[i]
         if i == e or ln < 0 or ln >= n_lanes:
             continue
         inside = junction[ln] >= 0
         cj = ln if inside else next_connector[i]
-        if cj < 0 or cj >= n_lanes or not speed[i] > 1.0 or not conflict[conn, cj]:
+        accelerating = gap_start_accel_mps2 >= 0.0 and accel[i] > gap_start_accel_mps2
+        moving_off = accelerating and speed[i] > GAP_START_MPS
+        if cj < 0 or cj >= n_lanes or not (speed[i] > 1.0 or moving_off):
+            continue
+        if not conflict[conn, cj]:
             continue
         if not inside and stop_s_by_lane[ln] >= 0 and light_state[stop_signal_by_lane[ln]] == _RED:
             continue  # held by its light: the runner rule's case
@@ -376,15 +408,17 @@ def gap_too_short(
         d_out = to_lane_end + zone_out[cj, conn] - s_on + length[i]
         if not d_out > 0.0:
             continue
-        v = _pmax(speed[i], 0.5)
-        t_in, t_out = _pmax(d_in, 0.0) / v, d_out / v
+        a_i = accel[i] if moving_off else 0.0
+        v_cap = _pmax(speed_limit[cj], speed[i])
+        t_in = arrival_s(_pmax(d_in, 0.0), speed[i], a_i, v_cap)
+        t_out = arrival_s(d_out, speed[i], a_i, v_cap)
         d = d_entry_m + zone_in[conn, cj]
         e_in = (math.sqrt(v_e * v_e + 2.0 * a * _pmax(d, 0.0)) - v_e) / a
         d = d_entry_m + zone_out[conn, cj] + len_e
         e_out = (math.sqrt(v_e * v_e + 2.0 * a * _pmax(d, 0.0)) - v_e) / a
         if t_in < e_out + m and t_out > e_in - m:
-            return True
-    return False
+            first = _pmin(first, zone_in[conn, cj])
+    return first
 
 
 @njit(cache=True, error_model="numpy")
@@ -452,26 +486,38 @@ def junction_hold(
     runner_brake_mps2: float,
     gap_margin_s: float,
     gap_accel_mps2: float,
-) -> tuple[float, bool, np.ndarray]:
+    speed_limit: np.ndarray,
+    gap_start_accel_mps2: float,
+    max_brake_mps2: float,
+) -> tuple[float, int, np.ndarray, float]:
     """SffReferencePolicy._box_hold without the entry gate's potential: (d_entry [m] front
-    bumper to the next junction's entry, inf if no rule applies; blocked: the box, runner or
-    gap rule says hold; gate rows (ego first) whose potential the entry gate still has to
-    evaluate, empty if it need not)."""
+    bumper to the next junction's entry, inf if no rule applies; rule: HOLD_BOX or
+    HOLD_RUNNER says hold there, 0 none; gate rows (ego first) whose potential the entry gate
+    still has to evaluate, empty if it need not; d_wait [m] front bumper to the waiting point
+    of the gap rule, inf if it does not hold). Inside a junction only the gap rule applies."""
     none = np.empty(0, np.int64)
     v_e = speed[e]
-    if a_nom <= 0.0 and v_e < 0.2 or junction[path_lanes[0]] >= 0:
-        return math.inf, False, none
+    if a_nom <= 0.0 and v_e < 0.2:
+        return math.inf, 0, none, math.inf
+    if junction[path_lanes[0]] >= 0:  # inside: wait before a conflict zone, if in time
+        d_wait = _gap_wait(
+            path_lanes[0], path_start[0] - 0.5 * length[e], e, speed, length, lane, lane_s,
+            next_connector, light_state, junction, lane_length_m, stop_s_by_lane,
+            stop_signal_by_lane, conflict, zone_in, zone_out, gap_margin_s, gap_accel_mps2,
+            accel, speed_limit, gap_start_accel_mps2, stop_gap_m, max_brake_mps2,
+        )  # fmt: skip
+        return math.inf, 0, none, d_wait
     k = -1
     for q in range(1, path_lanes.shape[0]):
         if junction[path_lanes[q]] >= 0:
             k = q
             break
     if k < 0:
-        return math.inf, False, none
+        return math.inf, 0, none, math.inf
     len_e = length[e]
     d_entry = path_start[k] - 0.5 * len_e
     if d_entry > 40.0 or k + 1 >= path_lanes.shape[0]:
-        return math.inf, False, none
+        return math.inf, 0, none, math.inf
     conn_lane, exit_lane = path_lanes[k], path_lanes[k + 1]
     box = False
     if box_room_m >= 0.0:
@@ -485,26 +531,69 @@ def junction_hold(
                 box = True
                 break
     if box:
-        return d_entry, True, none
+        return d_entry, HOLD_BOX, none, math.inf
+    d_wait = _gap_wait(
+        conn_lane, d_entry, e, speed, length, lane, lane_s, next_connector, light_state,
+        junction, lane_length_m, stop_s_by_lane, stop_signal_by_lane, conflict, zone_in,
+        zone_out, gap_margin_s, gap_accel_mps2, accel, speed_limit, gap_start_accel_mps2,
+        stop_gap_m, max_brake_mps2,
+    )  # fmt: skip
     stoppable = can_stop_comfortably(v_e, d_entry - stop_gap_m, comfort_brake_mps2)
-    if not stoppable:  # every gap rule needs a comfortable stop before the entry
-        return d_entry, False, none
+    if not stoppable:  # the runner rule and the entry gate need a comfortable stop
+        return d_entry, 0, none, d_wait
     if runner_horizon_s > 0.0 and runner_coming(
         junction[conn_lane], e, speed, accel, length, lane, lane_s, light_state,
         signal_junction, stop_s_by_lane, stop_signal_by_lane, runner_horizon_s,
         runner_brake_mps2,
     ):  # fmt: skip
-        return d_entry, True, none
-    if gap_margin_s >= 0.0 and gap_too_short(
-        conn_lane, d_entry, e, speed, length, lane, lane_s, next_connector, light_state,
-        junction, lane_length_m, stop_s_by_lane, stop_signal_by_lane, conflict, zone_in,
-        zone_out, gap_margin_s, gap_accel_mps2,
-    ):  # fmt: skip
-        return d_entry, True, none
+        return d_entry, HOLD_RUNNER, none, d_wait
     if entry_reaction_s <= 0.0:
-        return d_entry, False, none
+        return d_entry, 0, none, d_wait
     rows = entry_gate_rows(e, path_lanes, speed, yaw, lane, entry_heading_rad)
-    return d_entry, False, rows if rows.shape[0] > 1 else none
+    return d_entry, 0, rows if rows.shape[0] > 1 else none, d_wait
+
+
+@njit(cache=True, error_model="numpy")
+def _gap_wait(
+    conn: int,
+    d_entry_m: float,
+    e: int,
+    speed: np.ndarray,
+    length: np.ndarray,
+    lane: np.ndarray,
+    lane_s: np.ndarray,
+    next_connector: np.ndarray,
+    light_state: np.ndarray,
+    junction: np.ndarray,
+    lane_length_m: np.ndarray,
+    stop_s_by_lane: np.ndarray,
+    stop_signal_by_lane: np.ndarray,
+    conflict: np.ndarray,
+    zone_in: np.ndarray,
+    zone_out: np.ndarray,
+    gap_margin_s: float,
+    gap_accel_mps2: float,
+    accel: np.ndarray,
+    speed_limit: np.ndarray,
+    gap_start_accel_mps2: float,
+    stop_gap_m: float,
+    max_brake_mps2: float,
+) -> float:
+    """Front bumper to the waiting point [m]: the start of the first conflict zone on `conn`
+    the gap rule finds too short, when a stop stop_gap_m before it is still possible at
+    max_brake_mps2 (a clash is worth a firm stop); inf otherwise or when the rule is off."""
+    if gap_margin_s < 0.0:
+        return math.inf
+    first = gap_too_short(
+        conn, d_entry_m, e, speed, length, lane, lane_s, next_connector, light_state,
+        junction, lane_length_m, stop_s_by_lane, stop_signal_by_lane, conflict, zone_in,
+        zone_out, gap_margin_s, gap_accel_mps2, accel, speed_limit, gap_start_accel_mps2,
+    )  # fmt: skip
+    d_wait = d_entry_m + first
+    stop_m = d_wait - stop_gap_m
+    if math.isfinite(d_wait) and can_stop_comfortably(speed[e], stop_m, max_brake_mps2):
+        return d_wait
+    return math.inf
 
 
 # ---------------------------------------------------------------- candidates and selection
@@ -646,6 +735,7 @@ def select_step(
     yaw: np.ndarray,
     speed: np.ndarray,
     length: np.ndarray,
+    width: np.ndarray,
     prev_ids: np.ndarray,
     prev_rho: np.ndarray,
     prev_mps2: float,
@@ -653,6 +743,7 @@ def select_step(
     decay: float,
     tol: float,
     side_escape_mps: float,
+    cross_escape_sin: float,
 ):
     """One step of the policy's choice (SffReferencePolicy.decide between the potential and
     the creep rule): rho_all (C + 1, R) of the grid's candidates and of the current
@@ -683,6 +774,14 @@ def select_step(
         out = lon < -half
         if speed[e] < side_escape_mps:
             out = out or (abs(lat) > abs(lon) and lon < half and speed[r] > 0.5)
+        if not out and cross_escape_sin > 0.0 and speed[r] > 1.0:
+            ux, uy = math.cos(yaw[r]), math.sin(yaw[r])
+            cr = ce * uy - se * ux  # sin of the crossing angle
+            if abs(cr) > cross_escape_sin:
+                t_e = (dx * uy - dy * ux) / cr  # crossing point along the ego's heading
+                s_r = (dx * se - dy * ce) / cr  # ... along the actor's
+                reach = 0.5 * (width[e] + width[r]) / abs(cr)  # where the two bodies can meet
+                out = s_r > 0.0 and t_e - reach < half - CROSS_FRONT_M
         behind[j] = out
     # sff_select.select
     admissible = np.zeros(c, np.bool_)

@@ -84,7 +84,7 @@ class Nominal:
     """accel_mps2 [m/s^2]; v_target_mps [m/s]; stop_dist_m [m] front to the stop point of a
     light whose stop decides the command (inf none); light: LightState of it (-1 none);
     stop_lane: approach lane of the next stop line on the path (-1 none); held: the command
-    stops before a junction whose exit is blocked (`hold_m`)."""
+    stops at a junction hold (`hold_m`); hold_reason: why, for the rationale."""
 
     accel_mps2: float
     v_target_mps: float
@@ -92,6 +92,7 @@ class Nominal:
     light: int
     stop_lane: int
     held: bool = False
+    hold_reason: str = ""
 
 
 def nominal_accel(road_map: RoadMap, path: RoutePath, stop_s_by_lane: np.ndarray,

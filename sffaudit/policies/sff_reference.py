@@ -17,7 +17,14 @@ import numpy as np
 
 from sffaudit.log import ActorStates, Decision, LightState
 from sffaudit.policies.base import Observation
-from sffaudit.policies.sff import SffPolicy, _rationale
+from sffaudit.policies.sff import (
+    HOLD_REASONS,
+    SffPolicy,
+    _binding,
+    _rationale,
+    held_nominal,
+)
+from sffaudit.policies.sff_kernels import CROSS_FRONT_M, GAP_START_MPS
 from sffaudit.policies.sff_lateral import lane_change_pose, pure_pursuit, pursuit_point
 from sffaudit.policies.sff_nominal import can_stop_comfortably, nominal_accel, route_path
 from sffaudit.policies.sff_select import Selection, candidate_grid, select
@@ -42,11 +49,11 @@ class SffReferencePolicy(SffPolicy):
     def decide(self, obs: Observation) -> Decision:
         if self._lanes is None or self._map_id != id(obs.road_map):
             self.reset(obs)
-        rm, st, e, tun = obs.road_map, obs.states, obs.ego_index, self.tuning
+        rm, st_obs, e, tun = obs.road_map, obs.states, obs.ego_index, self.tuning
         self._lights = obs.lights
-        spec = obs.vehicle_specs[str(int(st.kind[e]))]
-        v = float(st.speed[e])
-        lane = int(st.lane[e])
+        spec = obs.vehicle_specs[str(int(st_obs.kind[e]))]
+        v = float(st_obs.speed[e])
+        lane = int(st_obs.lane[e])
         s_m = float(obs.lane_s_m[e])
         dest_lane = int(obs.destination[0])
         path = route_path(
@@ -59,6 +66,7 @@ class SffReferencePolicy(SffPolicy):
             tun.lookahead_m,
             self.config.path_lanes,
         )
+        st, src = self._with_ghosts(obs, path)
         nominal = self._nominal(obs, path, v, spec)
         a_nom = nominal.accel_mps2
         jerk_step = tun.jerk_mps3 * obs.dt_s
@@ -72,6 +80,8 @@ class SffReferencePolicy(SffPolicy):
             jerk_step,
             tun.n_coarse,
         )
+        if tun.light_caps_accel and nominal.light >= 0:  # no escape past a red/yellow line
+            grid = grid[: i_nom + 1]
         creep = self._blocked_s >= tun.creep_after_s and v < tun.creep_speed_mps
         accels = np.concatenate([grid, [float(st.accel[e])]])
         rows, sub = self._near(st, e, accels.max())
@@ -79,7 +89,7 @@ class SffReferencePolicy(SffPolicy):
         rho, rho_ref = rho_all[:-1, 1:], rho_all[-1, 1:]
         ids = st.id[rows[1:]]
         rho_prev = self._rho_prev(ids)
-        escape = _escapable(st, e, rows[1:], tun.side_escape_mps)
+        escape = _escapable(st, e, rows[1:], tun.side_escape_mps, tun.cross_escape_sin)
         sel = select(
             grid,
             i_nom,
@@ -94,19 +104,18 @@ class SffReferencePolicy(SffPolicy):
         )
         index, creeping = sel.index, False
         if creep and a_nom > 0 and grid[index] <= 0.0:
-            index, creeping = self._creep_index(obs, rows, grid, rho, sel, path.lanes)
+            index, creeping = self._creep_index(obs, st, rows, grid, rho, sel, path.lanes)
         a = float(grid[index])
         hit = rho[index] > 0.0
         order = np.argsort(ids[hit])
         self._prev_ids, self._prev_rho = ids[hit][order], rho[index][hit][order]
-        steer = self._steer(obs, path, v, spec, a, st, e, lane, s_m)
+        steer = self._steer(obs, path, v, spec, a, st_obs, e, lane, s_m)
         self._update_blocked(obs, v, a_nom, a, sel, rows, st)
         self._prev_accel = a
-        col = sel.binding
-        rho_b = float(rho[index, col]) if col >= 0 else 0.0
-        row_b = int(rows[col + 1]) if col >= 0 else -1
+        cut: dict[str, float] = {}
+        row_b, rho_b = _binding(rows, src, rho[index], sel.binding, cut)
         return self._decision(
-            obs, nominal, a, steer, index, i_nom, sel, rho, row_b, rho_b, path, sub, creeping
+            obs, nominal, a, steer, index, i_nom, sel, rho, row_b, rho_b, path, sub, creeping, cut
         )
 
     # ------------------------------------------------------------------ pieces
@@ -134,31 +143,32 @@ class SffReferencePolicy(SffPolicy):
             "params": self.tuning.nominal(),
         }
         nom = nominal_accel(rm, path, self._stop_s, self._stop_signal, obs.lights.state, **kw)
-        hold_m = self._box_hold(obs, path, nom.accel_mps2)
+        hold_m, reason = self._box_hold(obs, path, nom.accel_mps2)
         if math.isfinite(hold_m):
             nom = nominal_accel(
                 rm, path, self._stop_s, self._stop_signal, obs.lights.state, hold_m=hold_m, **kw
             )
-        return nom
+        return held_nominal(nom, hold_m, reason, v, self.tuning)
 
-    def _box_hold(self, obs: Observation, path: Any, a_nom: float) -> float:
-        """Front bumper to the entry of the next junction on the path [m] when the ego must not
-        enter it yet, inf when it may (or is already inside, or is held anyway). Must not:
-        it could not clear the box (a slow actor on the connector, or no room for the ego plus
-        `box_room_m` behind the last slow actor at the start of the exit lane; off when
-        box_room_m < 0), or one of the gap rules (`_entry_gate_blocked`, `_runner_coming`,
-        `_gap_too_short`) says wait."""
+    def _box_hold(self, obs: Observation, path: Any, a_nom: float) -> tuple[float, str]:
+        """(front bumper to where the ego must hold [m], why), (inf, "") when it need not (see
+        `SffPolicy._box_hold`): at the next junction's entry for the box rule, a light runner
+        (`_runner_coming`) or the entry gate (`_entry_gate_blocked`); else at the waiting point
+        of the gap rule (`_gap_wait`), before the junction or inside it."""
         room = self.tuning.box_room_m
         rm, st, e = obs.road_map, obs.states, obs.ego_index
-        if a_nom <= 0.0 and st.speed[e] < 0.2 or rm.junction[path.lanes[0]] >= 0:
-            return math.inf
+        if a_nom <= 0.0 and st.speed[e] < 0.2:
+            return math.inf, ""
+        if rm.junction[path.lanes[0]] >= 0:
+            d_in = float(path.start_m[0]) - 0.5 * float(st.length[e])
+            return self._gap_wait(obs, int(path.lanes[0]), d_in)
         conn = np.flatnonzero(rm.junction[path.lanes[1:]] >= 0)
         if conn.size == 0:
-            return math.inf
+            return math.inf, ""
         k = int(conn[0]) + 1
         d_entry = float(path.start_m[k]) - 0.5 * float(st.length[e])
         if d_entry > 40.0 or k + 1 >= path.lanes.shape[0]:
-            return math.inf
+            return math.inf, ""
         conn_lane, exit_lane = int(path.lanes[k]), int(path.lanes[k + 1])
         slow = st.speed < self.tuning.box_slow_mps
         slow[e] = False
@@ -167,41 +177,56 @@ class SffReferencePolicy(SffPolicy):
             ((st.lane == conn_lane) & (obs.lane_s_m > 0.0))
             | ((st.lane == exit_lane) & (rear_s < float(st.length[e]) + room))
         )
-        box = room >= 0.0 and bool(blocked.any())
-        if (
-            box
-            or self._entry_gate_blocked(obs, path, a_nom, d_entry)
-            or self._runner_coming(obs, int(rm.junction[conn_lane]), d_entry)
-            or self._gap_too_short(obs, conn_lane, d_entry)
-        ):
-            return d_entry
-        return math.inf
+        if room >= 0.0 and bool(blocked.any()):
+            return d_entry, HOLD_REASONS["box"]
+        if self._runner_coming(obs, int(rm.junction[conn_lane]), d_entry):
+            return d_entry, HOLD_REASONS["runner"]
+        if self._entry_gate_blocked(obs, path, a_nom, d_entry):
+            return d_entry, HOLD_REASONS["gate"]
+        return self._gap_wait(obs, conn_lane, d_entry)
 
-    def _gap_too_short(self, obs: Observation, conn: int, d_entry_m: float) -> bool:
+    def _gap_wait(self, obs: Observation, conn: int, d_entry_m: float) -> tuple[float, str]:
+        """(front bumper to the start of the first conflict zone on `conn` whose gap is too
+        short (`_gap_clash`), the gap reason) when a stop stop_gap_m before it is still possible
+        at the maximum braking; (inf, "") otherwise. d_entry_m: front bumper to the start of `conn`
+        (negative inside it)."""
+        tun, st, e = self.tuning, obs.states, obs.ego_index
+        if tun.gap_margin_s < 0.0:
+            return math.inf, ""
+        d_wait = d_entry_m + self._gap_clash(obs, conn, d_entry_m)
+        brake = float(obs.vehicle_specs[str(int(st.kind[e]))]["max_brake_mps2"])
+        if math.isfinite(d_wait) and can_stop_comfortably(
+            float(st.speed[e]), d_wait - tun.stop_gap_m, brake
+        ):
+            return d_wait, HOLD_REASONS["gap"]
+        return math.inf, ""
+
+    def _gap_clash(self, obs: Observation, conn: int, d_entry_m: float) -> float:
         """Gap acceptance from intent: whether a moving actor whose connector (its lane inside
         the junction, else `obs.next_connector`) conflicts with the ego's connector `conn`
-        occupies the conflict zone, at constant speed, within gap_margin_s [s] of the time the
-        ego would (from its speed, accelerating at gap_accel_mps2). Actors held by a red light
-        are left to the runner rule. Only where the ego can still stop comfortably before the
-        entry (d_entry_m [m] ahead of its front); off when gap_margin_s < 0."""
+        occupies the conflict zone within gap_margin_s [s] of the time the ego would (from its
+        speed, accelerating at gap_accel_mps2). The actor keeps its speed, or, accelerating
+        harder than gap_start_accel_mps2 (>= 0; then counted from GAP_START_MPS: a green
+        start), its acceleration up to its connector's speed limit (`_arrival_s`).
+        Actors held by a red light are left to the runner rule. d_entry_m [m]: the ego's front
+        to the start of `conn` (negative inside it). Returns the arc length on `conn` where the
+        first such conflict zone begins, inf if none."""
         tun, st, e, rm, g = self.tuning, obs.states, obs.ego_index, obs.road_map, self._geom
-        spec = obs.vehicle_specs[str(int(st.kind[e]))]
         v_e = float(st.speed[e])
-        if tun.gap_margin_s < 0.0 or not can_stop_comfortably(
-            v_e, d_entry_m - tun.stop_gap_m, float(spec["comfort_brake_mps2"])
-        ):
-            return False
         lane = st.lane.astype(np.int64)
         okl = (lane >= 0) & (lane < rm.n_lanes)
         lane = np.where(okl, lane, 0)
         inside = okl & (rm.junction[lane] >= 0)
         cj = np.where(inside, lane, np.asarray(obs.next_connector, dtype=np.int64))
-        ok = okl & (cj >= 0) & (cj < rm.n_lanes) & (st.speed > 1.0)
+        start = tun.gap_start_accel_mps2
+        accelerating = (st.accel > start) & (start >= 0.0)
+        moving_off = (st.speed > GAP_START_MPS) & accelerating
+        ok = okl & (cj >= 0) & (cj < rm.n_lanes) & ((st.speed > 1.0) | moving_off)
         ok[e] = False
         cj = np.where(ok, cj, 0)
         ok &= g.conflict[conn, cj]
         if not ok.any():
-            return False
+            return math.inf
         sig = self._stop_signal[lane]
         held = ~inside & (self._stop_s[lane] >= 0) & (obs.lights.state[sig] == int(LightState.RED))
         ok &= ~held
@@ -211,8 +236,10 @@ class SffReferencePolicy(SffPolicy):
         d_in = to_lane_end + g.zone_in[cj, conn] - s_on
         d_out = to_lane_end + g.zone_out[cj, conn] - s_on + st.length
         ok &= d_out > 0.0
-        v = np.maximum(st.speed, 0.5)
-        t_in, t_out = np.maximum(d_in, 0.0) / v, d_out / v
+        a_o = np.where(moving_off, st.accel, 0.0)
+        v_cap = np.maximum(rm.speed_limit_mps[cj], st.speed)
+        t_in = _arrival_s(np.maximum(d_in, 0.0), st.speed, a_o, v_cap)
+        t_out = _arrival_s(d_out, st.speed, a_o, v_cap)
         a = tun.gap_accel_mps2
         len_e = float(st.length[e])
 
@@ -223,7 +250,7 @@ class SffReferencePolicy(SffPolicy):
         e_out = t_ego(d_entry_m + g.zone_out[conn, cj] + len_e)
         m = tun.gap_margin_s
         clash = ok & (t_in < e_out + m) & (t_out > e_in - m)
-        return bool(clash.any())
+        return float(g.zone_in[conn, cj][clash].min()) if clash.any() else math.inf
 
     def _runner_coming(self, obs: Observation, junction: int, d_entry_m: float) -> bool:
         """Whether an actor approaching `junction` on a red or yellow light, not braking
@@ -435,6 +462,7 @@ class SffReferencePolicy(SffPolicy):
         path: Any,
         near: np.ndarray,
         creeping: bool,
+        cut: dict[str, float],
     ) -> Decision:
         st, e = obs.states, obs.ego_index
         terms = {
@@ -447,6 +475,7 @@ class SffReferencePolicy(SffPolicy):
             "creep": float(creeping),
             "lane_change_to": float(self._lc_target),
             "force_computed": 0.0,
+            **cut,
         }
         force_v: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         margin = 0.0
@@ -479,11 +508,32 @@ class SffReferencePolicy(SffPolicy):
         )
 
 
-def _escapable(st: ActorStates, e: int, rows: np.ndarray, side_escape_mps: float) -> np.ndarray:
+def _arrival_s(
+    d_m: np.ndarray, v_mps: np.ndarray, a_mps2: np.ndarray, v_cap_mps: np.ndarray
+) -> np.ndarray:
+    """(N,) time [s] to cover d_m from v_mps at a_mps2 (>= 0) up to v_cap_mps, then at
+    constant speed; at least 0.5 m/s (`sff_kernels.arrival_s`, elementwise)."""
+    v = np.maximum(v_mps, 0.5)
+    pos = a_mps2 > 0.0
+    a = np.where(pos, a_mps2, 1.0)
+    t_acc = (v_cap_mps - v_mps) / a
+    d_acc = v_mps * t_acc + 0.5 * a * t_acc * t_acc
+    t_short = (np.sqrt(v_mps * v_mps + 2.0 * a * np.maximum(d_m, 0.0)) - v_mps) / a
+    t_long = t_acc + (d_m - d_acc) / np.maximum(v_cap_mps, 0.5)
+    return np.where(pos, np.where(d_m <= d_acc, t_short, t_long), d_m / v)
+
+
+def _escapable(
+    st: ActorStates, e: int, rows: np.ndarray, side_escape_mps: float, cross_escape_sin: float
+) -> np.ndarray:
     """(M,) bool: actors `rows` whose unavoidable overlap the ego may leave by accelerating
-    (least rise) instead of braking: those whose centre lies behind the ego's rear, and, while
+    (least rise) instead of braking: those whose centre lies behind the ego's rear; while
     the ego is slower than side_escape_mps [m/s] (a standing start: braking cannot move it out
-    of the way), moving ones beside it (more lateral than longitudinal, not ahead of its front)."""
+    of the way), moving ones beside it (more lateral than longitudinal, not ahead of its front);
+    and (cross_escape_sin > 0) moving ones (> 1 m/s) whose heading line crosses the ego's ahead
+    of them at an angle with |sin| > cross_escape_sin, when their corridor (the line widened by
+    both half widths) starts on the ego's heading line more than CROSS_FRONT_M behind the ego's
+    front bumper: they come at the ego's side."""
     dx, dy = st.x[rows] - st.x[e], st.y[rows] - st.y[e]
     c, s = math.cos(st.yaw[e]), math.sin(st.yaw[e])
     lon, lat = dx * c + dy * s, -dx * s + dy * c
@@ -491,4 +541,12 @@ def _escapable(st: ActorStates, e: int, rows: np.ndarray, side_escape_mps: float
     out = lon < -half
     if st.speed[e] < side_escape_mps:
         out |= (np.abs(lat) > np.abs(lon)) & (lon < half) & (st.speed[rows] > 0.5)
+    if cross_escape_sin > 0.0:
+        ux, uy = np.cos(st.yaw[rows]), np.sin(st.yaw[rows])
+        cr = c * uy - s * ux
+        crossing = (np.abs(cr) > cross_escape_sin) & (st.speed[rows] > 1.0)
+        den = np.where(crossing, cr, 1.0)
+        t_e, s_r = (dx * uy - dy * ux) / den, (dx * s - dy * c) / den
+        reach = 0.5 * (st.width[e] + st.width[rows]) / np.abs(den)
+        out |= crossing & (s_r > 0.0) & (t_e - reach < half - CROSS_FRONT_M)
     return out

@@ -12,7 +12,7 @@ import pytest
 
 from sffaudit.log import TrafficLights
 from sffaudit.policies import sff_kernels as kernels
-from sffaudit.policies.sff import SffPolicy
+from sffaudit.policies.sff import HOLD_REASONS, SffPolicy
 from sffaudit.policies.sff_lateral import pursuit_point
 from sffaudit.policies.sff_nominal import can_stop_comfortably, nominal_accel, route_path
 from sffaudit.policies.sff_reference import SffReferencePolicy, _escapable
@@ -140,7 +140,7 @@ def test_route_path_nominal_and_pursuit_match_reference(recorded):
                 light_state, *kw.values(), tun.speed_gain_per_s, tun.curve_brake_frac,
                 tun.stop_brake_frac, tun.stop_gap_m, hold,
             )  # fmt: skip
-            assert got == dataclasses.astuple(want)
+            assert got == dataclasses.astuple(want)[:6]  # all but hold_reason
         for seq, ln in ((path.lanes, lane), (np.asarray(obs.route_lanes), lane),
                         (path.lanes, int(rng.integers(0, rm.n_lanes)))):  # fmt: skip
             for s in (s_m + rng.uniform(0.0, 60.0), rng.uniform(-1.0, 300.0), 0.0):
@@ -157,7 +157,7 @@ def test_junction_rules_match_reference(recorded):
     rng = np.random.default_rng(1)
     tab, tun = fast._tables, fast.tuning
     conn = np.flatnonzero(observations[0].road_map.junction >= 0)
-    seen = {"hold": 0, "runner": 0, "gap": 0, "gate": 0}
+    seen = {"hold": 0, "wait": 0, "runner": 0, "gap": 0, "gate": 0}
     for obs0 in observations:
         for _ in range(3):
             obs = _perturbed(obs0, rng)
@@ -167,18 +167,20 @@ def test_junction_rules_match_reference(recorded):
             a_nom = float(rng.uniform(-3.0, 2.0))
             hold = ref._box_hold(obs, path, a_nom)
             assert fast._box_hold(obs, path, a_nom) == hold
-            seen["hold"] += math.isfinite(hold)
+            seen["hold"] += math.isfinite(hold[0])
+            seen["wait"] += hold[1] == HOLD_REASONS["gap"]
             d_entry = float(rng.uniform(-5.0, 45.0))
             stoppable = can_stop_comfortably(float(st.speed[e]), d_entry - tun.stop_gap_m,
                                              comfort)  # fmt: skip
             c = int(rng.choice(conn))
-            gap = kernels.gap_too_short(
+            first = kernels.gap_too_short(
                 c, d_entry, e, st.speed, st.length, st.lane, obs.lane_s_m, obs.next_connector,
                 obs.lights.state, tab.junction, tab.lane_len_m, ref._stop_s, ref._stop_signal,
                 tab.conflict, tab.zone_in, tab.zone_out, tun.gap_margin_s, tun.gap_accel_mps2,
+                st.accel, tab.vlim, tun.gap_start_accel_mps2,
             )  # fmt: skip
-            assert ref._gap_too_short(obs, c, d_entry) == (stoppable and gap)
-            seen["gap"] += stoppable and gap
+            assert ref._gap_clash(obs, c, d_entry) == first
+            seen["gap"] += math.isfinite(first)
             j = int(tab.junction[c])
             runner = kernels.runner_coming(
                 j, e, st.speed, st.accel, st.length, st.lane, obs.lane_s_m, obs.lights.state,
@@ -259,7 +261,7 @@ def test_select_step_matches_reference(m):
 
     st = ActorStates.from_arrays(
         id=ids, kind=np.zeros(n), x=x, y=y, yaw=yaw, speed=speed, accel=np.zeros(n),
-        steer=np.zeros(n), length=length, width=np.full(n, 2.0), lane=np.zeros(n),
+        steer=np.zeros(n), length=length, width=rng.uniform(1.5, 2.6, n), lane=np.zeros(n),
         flags=np.zeros(n),
     )  # fmt: skip
     for trial in range(60):
@@ -277,16 +279,17 @@ def test_select_step_matches_reference(m):
         prev_rho = rng.exponential(0.5, prev_ids.shape[0]) * (trial % 2)
         prev, jerk = float(rng.choice([grid[i_nom], rng.uniform(-8, 3)])), 0.3
         side = float(rng.choice([0.0, 20.0]))
+        cross = float(rng.choice([0.0, 0.3]))
         got = kernels.select_step(
             grid, i_nom, rho_all, rows, e, st.id, st.x, st.y, st.yaw, st.speed, st.length,
-            prev_ids, prev_rho, prev, jerk, 0.9, 1e-6, side,
+            st.width, prev_ids, prev_rho, prev, jerk, 0.9, 1e-6, side, cross,
         )  # fmt: skip
         ref = SffReferencePolicy()
         ref._prev_ids, ref._prev_rho = prev_ids, prev_rho
         rho, rho_ref = rho_all[:-1, 1:], rho_all[-1, 1:]
         r_ids = st.id[rows[1:]]
         want = select(grid, i_nom, rho, rho_ref, ref._rho_prev(r_ids), prev, jerk, 0.9, 1e-6,
-                      behind=_escapable(st, e, rows[1:], side))  # fmt: skip
+                      behind=_escapable(st, e, rows[1:], side, cross))  # fmt: skip
         index, adm, rise, target, binding, smoothed, hit_ids, hit_rho, rho_nom, n_adm = got
         assert (index, binding, smoothed) == (want.index, want.binding, want.smoothed)
         assert np.array_equal(adm, want.admissible) and n_adm == want.admissible.sum()
