@@ -375,12 +375,14 @@ class SffPolicy:
         row_b, rho_b = _binding(rows, src, rho[index], sel.binding, terms)
         return self._decision(obs, nominal, a, steer, sel, row_b, rho_b, path, creeping, terms)
 
-    def _with_ghosts(self, obs: Observation, path: RoutePath) -> tuple[ActorStates, np.ndarray]:
+    def _with_ghosts(
+        self, obs: Observation, path: RoutePath
+    ) -> tuple[ActorStates, np.ndarray | None]:
         """The observation's states with the cut-in ghosts appended (`sff_cutin`), and the
-        real row of every row."""
+        real row of every row (None: no ghost, every row is its own)."""
         st = obs.states
         if self.tuning.cut_in_cue_rad < 0.0:
-            return st, np.arange(st.n, dtype=np.int64)
+            return st, None
         return cut_in_ghosts(
             st, obs.ego_index, obs.road_map, obs.lane_s_m, path.lanes, self.tuning.cut_in_cue_rad
         )
@@ -761,20 +763,27 @@ def held_nominal(nom: Nominal, hold_m: float, reason: str, v_mps: float, tun: Sf
         a = tun.speed_gain_per_s * (math.sqrt(2.0 * WAIT_APPROACH_MPS2 * d_m) - v_mps)
         if a < nom.accel_mps2:
             nom = dataclasses.replace(nom, accel_mps2=a, stop_dist_m=d_m, light=-1, held=True)
-    return dataclasses.replace(nom, hold_reason=reason if nom.held else "")
+    if not nom.held:  # the hold did not bind (or there is none): no reason to give
+        return nom
+    return dataclasses.replace(nom, hold_reason=reason)
 
 
 def _binding(
-    rows: np.ndarray, src: np.ndarray, rho_chosen: np.ndarray, col: int, terms: dict[str, float]
+    rows: np.ndarray,
+    src: np.ndarray | None,
+    rho_chosen: np.ndarray,
+    col: int,
+    terms: dict[str, float],
 ) -> tuple[int, float]:
     """(row of the observation, rho with it) of the binding pair, column `col` of `rows[1:]`
-    (-1 none; rho_chosen (M,) the chosen candidate's potentials). A ghost binds as its actor with
-    the actor's own rho (the value the audit recomputes; 0 when the actor itself was pruned);
-    terms then gets cut_in = 1 and cut_in_rho, the ghost's rho."""
+    (-1 none; rho_chosen (M,) the chosen candidate's potentials; src: the real row of every
+    row of the states `rows` index, None when they are the observation's). A ghost binds as
+    its actor with the actor's own rho (the value the audit recomputes; 0 when the actor
+    itself was pruned); terms then gets cut_in = 1 and cut_in_rho, the ghost's rho."""
     if col < 0:
         return -1, 0.0
     row = int(rows[col + 1])
-    real = int(src[row])
+    real = row if src is None else int(src[row])
     if real == row:
         return row, float(rho_chosen[col])
     terms["cut_in"] = 1.0

@@ -19,7 +19,10 @@ shows it (its heading still points away).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from sffaudit.log import ActorFlag, ActorStates, RoadMap
 
@@ -27,34 +30,29 @@ from sffaudit.log import ActorFlag, ActorStates, RoadMap
 GHOST_ID_OFFSET = 1 << 24
 
 
-def cut_in_ghosts(
+def cut_in_ghosts_reference(
     st: ActorStates,
     e: int,
     road_map: RoadMap,
     lane_s_m: np.ndarray,
     path_lanes: np.ndarray,
     cue_rad: float = 0.01,
-) -> tuple[ActorStates, np.ndarray]:
-    """(states, src): `st` with one ghost row appended per actor signalling a lane change onto
-    the ego's path (see the module docstring), and src (N + K,) int64, the row of `st` every
-    row stands for (identity for the first N). Returns `st` itself when there is no ghost.
-
-    st: N actors, e: the ego's row, lane_s_m (N,) [m] arc length on each actor's lane,
-    path_lanes (P,) the ego's path (its lane first), cue_rad [rad]."""
+) -> tuple[ActorStates, np.ndarray | None]:
+    """`cut_in_ghosts` in numpy (the test reference)."""
     n = st.n
     src = np.arange(n, dtype=np.int64)
     flagged = (st.flags.astype(np.int64) & int(ActorFlag.LANE_CHANGING)) != 0
     flagged &= (st.flags.astype(np.int64) & int(ActorFlag.COLLIDED)) == 0
     flagged[e] = False
     if not flagged.any():
-        return st, src
+        return st, None
     lane = st.lane.astype(np.int64)
     rows = np.flatnonzero(flagged & (lane >= 0) & (lane < road_map.n_lanes))
     lane = lane[rows]
     keep = (road_map.junction[lane] < 0) & ~np.isin(lane, path_lanes)
     rows, lane = rows[keep], lane[keep]
     if rows.size == 0:
-        return st, src
+        return st, None
     left, right = road_map.left[lane].astype(np.int64), road_map.right[lane].astype(np.int64)
     left_on = (left >= 0) & np.isin(left, path_lanes)
     right_on = (right >= 0) & np.isin(right, path_lanes)
@@ -66,7 +64,7 @@ def cut_in_ghosts(
     target = np.where(go_left, left, np.where(go_right, right, -1))
     ok = target >= 0
     if not ok.any():
-        return st, src
+        return st, None
     rows, lane, target, s_m = rows[ok], lane[ok], target[ok], s_m[ok]
     length = road_map.lane_length_m
     s_t = s_m * length[target] / np.maximum(length[lane], 1e-9)
@@ -87,3 +85,114 @@ def cut_in_ghosts(
 def is_ghost(ids: np.ndarray) -> np.ndarray:
     """(M,) bool: which of `ids` are ghosts."""
     return np.asarray(ids) >= GHOST_ID_OFFSET
+
+
+def cut_in_ghosts(
+    st: ActorStates,
+    e: int,
+    road_map: RoadMap,
+    lane_s_m: np.ndarray,
+    path_lanes: np.ndarray,
+    cue_rad: float = 0.01,
+) -> tuple[ActorStates, np.ndarray | None]:
+    """(states, src): `st` with one ghost row appended per actor signalling a lane change onto
+    the ego's path (see the module docstring), and src (N + K,) int64, the row of `st` every
+    row stands for (identity for the first N). Returns (`st` itself, None) when there is no
+    ghost.
+
+    st: N actors, e: the ego's row, lane_s_m (N,) [m] arc length on each actor's lane,
+    path_lanes (P,) the ego's path (its lane first), cue_rad [rad]. The selection and the
+    poses run in `_ghost_rows` (numba); equal to `cut_in_ghosts_reference`."""
+    rm = road_map
+    found = _ghost_rows(
+        st.flags, st.lane, st.yaw, lane_s_m, e, path_lanes, rm.junction, rm.left, rm.right,
+        rm.lane_length_m, rm.lane_start, rm.points, rm.s, rm._s_global, cue_rad,
+    )  # fmt: skip
+    if found.shape[0] == 0:
+        return st, None
+    src = np.arange(st.n, dtype=np.int64)
+    rows, target = found[:, 0].astype(np.int64), found[:, 1].astype(np.int64)
+    x, y, h = found[:, 2].copy(), found[:, 3].copy(), found[:, 4].copy()
+    cols = {name: getattr(st, name) for name in ActorStates.field_names()}
+    ghost = {name: col[rows] for name, col in cols.items()}
+    ghost.update(
+        id=(st.id[rows] + GHOST_ID_OFFSET).astype(st.id.dtype),
+        x=x, y=y, yaw=h, lane=target.astype(st.lane.dtype), steer=np.zeros(rows.size),
+    )  # fmt: skip
+    merged = {
+        name: np.concatenate([cols[name], np.asarray(ghost[name], dtype=cols[name].dtype)])
+        for name in cols
+    }
+    return ActorStates(**merged), np.concatenate([src, rows])
+
+
+_LC, _COLLIDED = int(ActorFlag.LANE_CHANGING), int(ActorFlag.COLLIDED)
+
+
+@njit(cache=True)
+def _pose(
+    lane: int,
+    s_m: float,
+    length_m: np.ndarray,
+    lane_start: np.ndarray,
+    points: np.ndarray,
+    s_vertex: np.ndarray,
+    s_global: np.ndarray,
+) -> tuple[float, float, float]:
+    """RoadMap.pose_at for one point: (x, y, heading)."""
+    ln = length_m[lane]
+    s = ln if s_m > ln else (0.0 if s_m < 0.0 else s_m)
+    lo = lane_start[lane]
+    hi = lane_start[lane + 1] - 1
+    g = s_global[lo] + s
+    i = np.searchsorted(s_global, g, side="right") - 1
+    i = min(max(i, lo), hi - 1)
+    sx = points[i + 1, 0] - points[i, 0]
+    sy = points[i + 1, 1] - points[i, 1]
+    seg_len = max(math.sqrt(sx * sx + sy * sy), 1e-12)
+    f = (s - s_vertex[i]) / seg_len
+    return points[i, 0] + sx * f, points[i, 1] + sy * f, math.atan2(sy, sx)
+
+
+@njit(cache=True)
+def _on(path_lanes: np.ndarray, lane: int) -> bool:
+    """Whether `lane` is one of `path_lanes`."""
+    found = False
+    for q in range(path_lanes.shape[0]):
+        found = found or path_lanes[q] == lane
+    return found
+
+
+@njit(cache=True)
+def _ghost_rows(flags, lane, yaw, lane_s, e, path_lanes, junction, left, right, length_m,
+                lane_start, points, s_vertex, s_global, cue_rad):  # fmt: skip
+    """(K, 5) rows: actor row, target lane, x, y, heading of each ghost (one array: numba
+    returns it at a fraction of the cost of five) (`cut_in_ghosts_reference`)."""
+    n = flags.shape[0]
+    n_lanes = junction.shape[0]
+    out = np.empty((n, 5))
+    k = 0
+    for i in range(n):
+        if i == e or (flags[i] & _LC) == 0 or (flags[i] & _COLLIDED) != 0:
+            continue
+        ln = lane[i]
+        if ln < 0 or ln >= n_lanes or junction[ln] >= 0 or _on(path_lanes, ln):
+            continue
+        lf, rt = left[ln], right[ln]
+        left_on = lf >= 0 and _on(path_lanes, lf)
+        right_on = rt >= 0 and _on(path_lanes, rt)
+        if not (left_on or right_on):
+            continue
+        _, _, head = _pose(ln, lane_s[i], length_m, lane_start, points, s_vertex, s_global)
+        turn = (yaw[i] - head + np.pi) % (2.0 * np.pi) - np.pi
+        if left_on and turn > cue_rad:
+            tg = lf
+        elif right_on and turn < -cue_rad:
+            tg = rt
+        else:
+            continue
+        s_t = lane_s[i] * length_m[tg] / max(length_m[ln], 1e-9)
+        px, py, ph = _pose(tg, s_t, length_m, lane_start, points, s_vertex, s_global)
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = i, tg, px, py, ph
+        k += 1
+    return out[:k].copy()

@@ -12,7 +12,12 @@ import pytest
 from sffaudit.log import ActorFlag, EventKind, LightState
 from sffaudit.policies import sff_kernels as kernels
 from sffaudit.policies.sff import SffPolicy
-from sffaudit.policies.sff_cutin import GHOST_ID_OFFSET, cut_in_ghosts, is_ghost
+from sffaudit.policies.sff_cutin import (
+    GHOST_ID_OFFSET,
+    cut_in_ghosts,
+    cut_in_ghosts_reference,
+    is_ghost,
+)
 from sffaudit.policies.sff_kernels import CROSS_FRONT_M
 from sffaudit.policies.sff_reference import SffReferencePolicy, _arrival_s, _escapable
 from simulator.config import ScenarioConfig
@@ -77,7 +82,7 @@ def test_ghost_of_a_signalling_neighbour_sits_in_the_ego_lane():
     # no indicator, heading away (a change out of the ego's lane that is not complete yet), or
     # the actor already on the path: no ghost
     quiet = obs.states.replace(flags=np.zeros_like(obs.states.flags))
-    assert cut_in_ghosts(quiet, obs.ego_index, obs.road_map, obs.lane_s_m, path)[0] is quiet
+    assert cut_in_ghosts(quiet, obs.ego_index, obs.road_map, obs.lane_s_m, path) == (quiet, None)
     yaw = obs.states.yaw.copy()
     yaw[NPC] -= 2.0 * (yaw[NPC] - h_nb[0])
     away = obs.states.replace(yaw=yaw)
@@ -347,3 +352,35 @@ def test_no_escape_across_a_red_line_from_a_car_closing_behind():
     assert max(fronts) <= stop_s
     fronts_off, _ = _stopped_at_red_with_a_car_closing_behind(light_caps_accel=False)
     assert max(fronts_off) > max(fronts) + 0.3  # without the cap it moves up to escape
+
+
+def test_ghost_kernel_equals_the_numpy_reference():
+    """`cut_in_ghosts` (numba) = `cut_in_ghosts_reference` on recorded observations with
+    random indicators, headings and paths."""
+    from sffaudit.record import scenario_config
+
+    world = World(scenario_config("high"))
+    obs = world.reset(4)
+    pol = SffPolicy()
+    rng = np.random.default_rng(0)
+    rm = obs.road_map
+    n_ghosts = 0
+    for k in range(300):
+        d = pol.decide(obs)
+        if k % 10 == 0:
+            st = obs.states
+            flags = st.flags | np.where(rng.random(st.n) < 0.4, np.uint32(4), np.uint32(0))
+            yaw = st.yaw + rng.normal(0.0, 0.05, st.n)
+            moved = st.replace(flags=flags.astype(st.flags.dtype), yaw=yaw)
+            for path in (np.asarray(obs.route_lanes)[:4], rng.integers(0, rm.n_lanes, 12)):
+                for cue in (0.01, 0.0, 0.05):
+                    got, src = cut_in_ghosts(moved, obs.ego_index, rm, obs.lane_s_m, path, cue)
+                    want, src_w = cut_in_ghosts_reference(
+                        moved, obs.ego_index, rm, obs.lane_s_m, path, cue
+                    )
+                    assert np.array_equal(src, src_w)
+                    for name in got.field_names():
+                        assert getattr(got, name).tobytes() == getattr(want, name).tobytes()
+                    n_ghosts += got.n - st.n
+        obs = world.step(d.accel_mps2, d.steer_rad).observation
+    assert n_ghosts > 20
