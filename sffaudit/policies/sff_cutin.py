@@ -19,12 +19,11 @@ shows it (its heading still points away).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from sffaudit.log import ActorFlag, ActorStates, RoadMap
+from sffaudit.policies.sff_kernels import lane_pose
 
 # A ghost's id: the actor's id plus this offset (ids stay unique; `real_ids` maps back).
 GHOST_ID_OFFSET = 1 << 24
@@ -39,8 +38,6 @@ def cut_in_ghosts_reference(
     cue_rad: float = 0.01,
 ) -> tuple[ActorStates, np.ndarray | None]:
     """`cut_in_ghosts` in numpy (the test reference)."""
-    n = st.n
-    src = np.arange(n, dtype=np.int64)
     flagged = (st.flags.astype(np.int64) & int(ActorFlag.LANE_CHANGING)) != 0
     flagged &= (st.flags.astype(np.int64) & int(ActorFlag.COLLIDED)) == 0
     flagged[e] = False
@@ -69,17 +66,7 @@ def cut_in_ghosts_reference(
     length = road_map.lane_length_m
     s_t = s_m * length[target] / np.maximum(length[lane], 1e-9)
     x, y, h = road_map.pose_at(target, s_t)
-    cols = {name: getattr(st, name) for name in ActorStates.field_names()}
-    ghost = {name: col[rows] for name, col in cols.items()}
-    ghost.update(
-        id=(st.id[rows] + GHOST_ID_OFFSET).astype(st.id.dtype),
-        x=x, y=y, yaw=h, lane=target.astype(st.lane.dtype), steer=np.zeros(rows.size),
-    )  # fmt: skip
-    merged = {
-        name: np.concatenate([cols[name], np.asarray(ghost[name], dtype=cols[name].dtype)])
-        for name in cols
-    }
-    return ActorStates(**merged), np.concatenate([src, rows])
+    return _with_ghost_rows(st, rows, target, x, y, h)
 
 
 def is_ghost(ids: np.ndarray) -> np.ndarray:
@@ -110,9 +97,20 @@ def cut_in_ghosts(
     )  # fmt: skip
     if found.shape[0] == 0:
         return st, None
-    src = np.arange(st.n, dtype=np.int64)
     rows, target = found[:, 0].astype(np.int64), found[:, 1].astype(np.int64)
-    x, y, h = found[:, 2].copy(), found[:, 3].copy(), found[:, 4].copy()
+    return _with_ghost_rows(st, rows, target, found[:, 2], found[:, 3], found[:, 4])
+
+
+def _with_ghost_rows(
+    st: ActorStates,
+    rows: np.ndarray,
+    target: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    h: np.ndarray,
+) -> tuple[ActorStates, np.ndarray]:
+    """`st` with a ghost of each actor `rows` (K,) appended: on lane `target` (K,) at pose
+    x, y [m], heading h [rad], id + GHOST_ID_OFFSET, steer 0, the rest its own; and src."""
     cols = {name: getattr(st, name) for name in ActorStates.field_names()}
     ghost = {name: col[rows] for name, col in cols.items()}
     ghost.update(
@@ -123,35 +121,11 @@ def cut_in_ghosts(
         name: np.concatenate([cols[name], np.asarray(ghost[name], dtype=cols[name].dtype)])
         for name in cols
     }
+    src = np.arange(st.n, dtype=np.int64)
     return ActorStates(**merged), np.concatenate([src, rows])
 
 
 _LC, _COLLIDED = int(ActorFlag.LANE_CHANGING), int(ActorFlag.COLLIDED)
-
-
-@njit(cache=True)
-def _pose(
-    lane: int,
-    s_m: float,
-    length_m: np.ndarray,
-    lane_start: np.ndarray,
-    points: np.ndarray,
-    s_vertex: np.ndarray,
-    s_global: np.ndarray,
-) -> tuple[float, float, float]:
-    """RoadMap.pose_at for one point: (x, y, heading)."""
-    ln = length_m[lane]
-    s = ln if s_m > ln else (0.0 if s_m < 0.0 else s_m)
-    lo = lane_start[lane]
-    hi = lane_start[lane + 1] - 1
-    g = s_global[lo] + s
-    i = np.searchsorted(s_global, g, side="right") - 1
-    i = min(max(i, lo), hi - 1)
-    sx = points[i + 1, 0] - points[i, 0]
-    sy = points[i + 1, 1] - points[i, 1]
-    seg_len = max(math.sqrt(sx * sx + sy * sy), 1e-12)
-    f = (s - s_vertex[i]) / seg_len
-    return points[i, 0] + sx * f, points[i, 1] + sy * f, math.atan2(sy, sx)
 
 
 @njit(cache=True)
@@ -183,7 +157,7 @@ def _ghost_rows(flags, lane, yaw, lane_s, e, path_lanes, junction, left, right, 
         right_on = rt >= 0 and _on(path_lanes, rt)
         if not (left_on or right_on):
             continue
-        _, _, head = _pose(ln, lane_s[i], length_m, lane_start, points, s_vertex, s_global)
+        _, _, head = lane_pose(ln, lane_s[i], length_m, lane_start, points, s_vertex, s_global)
         turn = (yaw[i] - head + np.pi) % (2.0 * np.pi) - np.pi
         if left_on and turn > cue_rad:
             tg = lf
@@ -192,7 +166,7 @@ def _ghost_rows(flags, lane, yaw, lane_s, e, path_lanes, junction, left, right, 
         else:
             continue
         s_t = lane_s[i] * length_m[tg] / max(length_m[ln], 1e-9)
-        px, py, ph = _pose(tg, s_t, length_m, lane_start, points, s_vertex, s_global)
+        px, py, ph = lane_pose(tg, s_t, length_m, lane_start, points, s_vertex, s_global)
         out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = i, tg, px, py, ph
         k += 1
     return out[:k].copy()

@@ -909,11 +909,26 @@ def pursuit_point(
             nxt = succ[succ_start[cur]]
         s -= length_m[cur]
         cur, k = nxt, k + 1
-    # RoadMap.pose_at(cur, s)
-    ln = length_m[cur]
-    s = ln if s > ln else (0.0 if s < 0.0 else s)
-    lo = lane_start[cur]
-    hi = lane_start[cur + 1] - 1
+    x, y, _ = lane_pose(cur, s, length_m, lane_start, points, s_vertex, s_global)
+    return x, y
+
+
+@njit(cache=True)
+def lane_pose(
+    lane: int,
+    s_m: float,
+    length_m: np.ndarray,
+    lane_start: np.ndarray,
+    points: np.ndarray,
+    s_vertex: np.ndarray,
+    s_global: np.ndarray,
+) -> tuple[float, float, float]:
+    """RoadMap.pose_at for one point: (x, y [m], heading [rad]) at arc length s_m of `lane`
+    (clipped to the lane). s_vertex, s_global: RoadMap.s and RoadMap._s_global."""
+    ln = length_m[lane]
+    s = ln if s_m > ln else (0.0 if s_m < 0.0 else s_m)
+    lo = lane_start[lane]
+    hi = lane_start[lane + 1] - 1
     g = s_global[lo] + s
     i = np.searchsorted(s_global, g, side="right") - 1
     i = min(max(i, lo), hi - 1)
@@ -921,7 +936,7 @@ def pursuit_point(
     sy = points[i + 1, 1] - points[i, 1]
     seg_len = _pmax(math.sqrt(sx * sx + sy * sy), 1e-12)
     f = (s - s_vertex[i]) / seg_len
-    return points[i, 0] + sx * f, points[i, 1] + sy * f
+    return points[i, 0] + sx * f, points[i, 1] + sy * f, math.atan2(sy, sx)
 
 
 @njit(cache=True)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from test_sff import _place  # the same placement helper
 
 from sffaudit.log import ActorFlag, EventKind, LightState
 from sffaudit.policies import sff_kernels as kernels
@@ -25,14 +26,6 @@ from simulator.world import World
 
 EGO, NPC = 0, 1
 LC_BLIND = np.uint32(int(ActorFlag.LANE_CHANGING) | int(ActorFlag.IGNORING_VEHICLES))
-
-
-def _place(w: World, row: int, lane: int, s_m: float, v_mps: float) -> None:
-    x, y, h = w.geometry.pose(np.array([lane]), np.array([s_m]))
-    w.x[row], w.y[row], w.yaw[row] = x[0], y[0], h[0]
-    w.lane[row], w.s[row], w.d[row] = lane, s_m, 0.0
-    w.speed[row], w.accel[row], w.steer[row] = v_mps, 0.0, 0.0
-    w.prev_lane[row], w.next_conn[row] = -1, -1
 
 
 def _two_lane_road(w: World) -> tuple[int, int]:
