@@ -20,10 +20,9 @@ shows it (its heading still points away).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from sffaudit.log import ActorFlag, ActorStates, RoadMap
-from sffaudit.policies.sff_kernels import lane_pose
+from sffaudit.policies.sff_kernels import ghost_rows
 
 # A ghost's id: the actor's id plus this offset (ids stay unique; `real_ids` maps back).
 GHOST_ID_OFFSET = 1 << 24
@@ -89,9 +88,9 @@ def cut_in_ghosts(
 
     st: N actors, e: the ego's row, lane_s_m (N,) [m] arc length on each actor's lane,
     path_lanes (P,) the ego's path (its lane first), cue_rad [rad]. The selection and the
-    poses run in `_ghost_rows` (numba); equal to `cut_in_ghosts_reference`."""
+    poses run in `sff_kernels.ghost_rows` (numba); equal to `cut_in_ghosts_reference`."""
     rm = road_map
-    found = _ghost_rows(
+    found = ghost_rows(
         st.flags, st.lane, st.yaw, lane_s_m, e, path_lanes, rm.junction, rm.left, rm.right,
         rm.lane_length_m, rm.lane_start, rm.points, rm.s, rm._s_global, cue_rad,
     )  # fmt: skip
@@ -123,50 +122,3 @@ def _with_ghost_rows(
     }
     src = np.arange(st.n, dtype=np.int64)
     return ActorStates(**merged), np.concatenate([src, rows])
-
-
-_LC, _COLLIDED = int(ActorFlag.LANE_CHANGING), int(ActorFlag.COLLIDED)
-
-
-@njit(cache=True)
-def _on(path_lanes: np.ndarray, lane: int) -> bool:
-    """Whether `lane` is one of `path_lanes`."""
-    found = False
-    for q in range(path_lanes.shape[0]):
-        found = found or path_lanes[q] == lane
-    return found
-
-
-@njit(cache=True)
-def _ghost_rows(flags, lane, yaw, lane_s, e, path_lanes, junction, left, right, length_m,
-                lane_start, points, s_vertex, s_global, cue_rad):  # fmt: skip
-    """(K, 5) rows: actor row, target lane, x, y, heading of each ghost (one array: numba
-    returns it at a fraction of the cost of five) (`cut_in_ghosts_reference`)."""
-    n = flags.shape[0]
-    n_lanes = junction.shape[0]
-    out = np.empty((n, 5))
-    k = 0
-    for i in range(n):
-        if i == e or (flags[i] & _LC) == 0 or (flags[i] & _COLLIDED) != 0:
-            continue
-        ln = lane[i]
-        if ln < 0 or ln >= n_lanes or junction[ln] >= 0 or _on(path_lanes, ln):
-            continue
-        lf, rt = left[ln], right[ln]
-        left_on = lf >= 0 and _on(path_lanes, lf)
-        right_on = rt >= 0 and _on(path_lanes, rt)
-        if not (left_on or right_on):
-            continue
-        _, _, head = lane_pose(ln, lane_s[i], length_m, lane_start, points, s_vertex, s_global)
-        turn = (yaw[i] - head + np.pi) % (2.0 * np.pi) - np.pi
-        if left_on and turn > cue_rad:
-            tg = lf
-        elif right_on and turn < -cue_rad:
-            tg = rt
-        else:
-            continue
-        s_t = lane_s[i] * length_m[tg] / max(length_m[ln], 1e-9)
-        px, py, ph = lane_pose(tg, s_t, length_m, lane_start, points, s_vertex, s_global)
-        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = i, tg, px, py, ph
-        k += 1
-    return out[:k].copy()

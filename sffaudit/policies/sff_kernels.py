@@ -14,6 +14,7 @@ bit-identical results and the policy's decisions do not depend on which one runs
 | `near_rows` | `SffReferencePolicy._near` |
 | `select_step` | `_rho_prev`, `_escapable` and `sff_select.select` |
 | `pursuit_point` | `sff_lateral.pursuit_point` (`RoadMap.pose_at`) |
+| `ghost_rows` | the selection and poses of `sff_cutin.cut_in_ghosts_reference` |
 
 `SffReferencePolicy` (sff_reference.py) keeps the numpy versions; tests/policies/
 test_sff_fast_rules.py pins every kernel to its reference and both policies to each other.
@@ -31,6 +32,7 @@ import numpy as np
 from numba import njit
 
 _RED, _YELLOW = 0, 1  # LightState.RED, LightState.YELLOW
+_F_COLLIDED, _F_LC = 2, 4  # ActorFlag.COLLIDED, ActorFlag.LANE_CHANGING
 _TWO_PI = 2.0 * math.pi
 # The gap rule times actors accelerating harder than the tuning's gap_start_accel_mps2 with
 # that acceleration held (up to their connector's speed limit), and counts them from
@@ -356,7 +358,7 @@ def arrival_s(d_m: float, v_mps: float, a_mps2: float, v_cap_mps: float) -> floa
 
 
 @njit(cache=True, error_model="numpy")
-def gap_too_short(
+def gap_clash(
     conn: int,
     d_entry_m: float,
     e: int,
@@ -584,7 +586,7 @@ def _gap_wait(
     max_brake_mps2 (a clash is worth a firm stop); inf otherwise or when the rule is off."""
     if gap_margin_s < 0.0:
         return math.inf
-    first = gap_too_short(
+    first = gap_clash(
         conn, d_entry_m, e, speed, length, lane, lane_s, next_connector, light_state,
         junction, lane_length_m, stop_s_by_lane, stop_signal_by_lane, conflict, zone_in,
         zone_out, gap_margin_s, gap_accel_mps2, accel, speed_limit, gap_start_accel_mps2,
@@ -949,3 +951,63 @@ def same_as_chain(chain: np.ndarray, n_lanes: int, lane: int, path: np.ndarray) 
         if chain[lane, q] != path[q]:
             return False
     return True
+
+
+# ---------------------------------------------------------------- cut-in ghosts
+@njit(cache=True)
+def _on(path_lanes: np.ndarray, lane: int) -> bool:
+    """Whether `lane` is one of `path_lanes`."""
+    found = False
+    for q in range(path_lanes.shape[0]):
+        found = found or path_lanes[q] == lane
+    return found
+
+
+@njit(cache=True)
+def ghost_rows(
+    flags: np.ndarray,
+    lane: np.ndarray,
+    yaw: np.ndarray,
+    lane_s: np.ndarray,
+    e: int,
+    path_lanes: np.ndarray,
+    junction: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray,
+    length_m: np.ndarray,
+    lane_start: np.ndarray,
+    points: np.ndarray,
+    s_vertex: np.ndarray,
+    s_global: np.ndarray,
+    cue_rad: float,
+) -> np.ndarray:
+    """(K, 5) rows: actor row, target lane, x, y, heading of each ghost (one array: numba
+    returns it at a fraction of the cost of five) (`sff_cutin.cut_in_ghosts_reference`)."""
+    n = flags.shape[0]
+    n_lanes = junction.shape[0]
+    out = np.empty((n, 5))
+    k = 0
+    for i in range(n):
+        if i == e or (flags[i] & _F_LC) == 0 or (flags[i] & _F_COLLIDED) != 0:
+            continue
+        ln = lane[i]
+        if ln < 0 or ln >= n_lanes or junction[ln] >= 0 or _on(path_lanes, ln):
+            continue
+        lf, rt = left[ln], right[ln]
+        left_on = lf >= 0 and _on(path_lanes, lf)
+        right_on = rt >= 0 and _on(path_lanes, rt)
+        if not (left_on or right_on):
+            continue
+        _, _, head = lane_pose(ln, lane_s[i], length_m, lane_start, points, s_vertex, s_global)
+        turn = (yaw[i] - head + np.pi) % (2.0 * np.pi) - np.pi
+        if left_on and turn > cue_rad:
+            tg = lf
+        elif right_on and turn < -cue_rad:
+            tg = rt
+        else:
+            continue
+        s_t = lane_s[i] * length_m[tg] / max(length_m[ln], 1e-9)
+        px, py, ph = lane_pose(tg, s_t, length_m, lane_start, points, s_vertex, s_global)
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = i, tg, px, py, ph
+        k += 1
+    return out[:k].copy()

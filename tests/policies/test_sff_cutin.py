@@ -352,6 +352,9 @@ def test_ghost_kernel_equals_the_numpy_reference():
     random indicators, headings and paths."""
     from sffaudit.record import scenario_config
 
+    assert (
+        int(ActorFlag.LANE_CHANGING), int(ActorFlag.COLLIDED)
+    ) == (kernels._F_LC, kernels._F_COLLIDED)
     world = World(scenario_config("high"))
     obs = world.reset(4)
     pol = SffPolicy()

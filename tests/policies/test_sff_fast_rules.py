@@ -173,7 +173,7 @@ def test_junction_rules_match_reference(recorded):
             stoppable = can_stop_comfortably(float(st.speed[e]), d_entry - tun.stop_gap_m,
                                              comfort)  # fmt: skip
             c = int(rng.choice(conn))
-            first = kernels.gap_too_short(
+            first = kernels.gap_clash(
                 c, d_entry, e, st.speed, st.length, st.lane, obs.lane_s_m, obs.next_connector,
                 obs.lights.state, tab.junction, tab.lane_len_m, ref._stop_s, ref._stop_signal,
                 tab.conflict, tab.zone_in, tab.zone_out, tun.gap_margin_s, tun.gap_accel_mps2,
