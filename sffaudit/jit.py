@@ -1,0 +1,99 @@
+"""Where numba keeps its compiled kernels: one cache folder per version of our sources.
+
+numba's on-disk cache (`@njit(cache=True)`) is checked against the file that defines a kernel
+only. A kernel that calls a helper from another file, or reads a constant imported from another
+module (numba freezes global values at compile time), would keep its stale machine code after that
+other file changes. Instead of patching numba's cache objects, we point numba's documented cache
+setting (`NUMBA_CACHE_DIR`) at a folder named by a hash of every Python source of the `sffaudit`
+and `simulator` packages: any edit anywhere gives a fresh folder, and identical sources (a clean
+clone, CI, an installed wheel) share one. This lets compiled helpers live in one module per
+package and be called from any other (`sffaudit/sff/kernels/geometry.py`, `simulator/kernels.py`).
+
+The folder is `$NUMBA_CACHE_DIR/sffaudit-<hash>` when the user set `NUMBA_CACHE_DIR`, else
+`$XDG_CACHE_HOME/sffaudit/numba/<hash>` (`~/.cache/...`); the oldest folders beyond
+`KEEP_VERSIONS` are removed. `configure()` runs once, from `sffaudit/__init__.py`, before any of our
+kernels is defined.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+KEEP_VERSIONS = 4
+_ENV = "NUMBA_CACHE_DIR"
+_USER_ENV = "SFFAUDIT_USER_NUMBA_CACHE_DIR"  # the user's own setting, kept for child processes
+_ROOTS = ("sffaudit", "simulator")
+
+
+def source_hash() -> str:
+    """SHA-256 (first 16 hex digits) over the relative path and bytes of every `.py` file of the
+    `sffaudit` and `simulator` packages, in sorted order."""
+    here = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for root in _ROOTS:
+        for path in sorted((here / root).rglob("*.py")):
+            h.update(str(path.relative_to(here)).encode())
+            h.update(b"\0")
+            h.update(path.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+def _base_dir() -> Path:
+    user = os.environ.get(_USER_ENV)
+    if user:
+        return Path(user)
+    xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(xdg) / "sffaudit" / "numba"
+
+
+def _prune(parent: Path, keep: Path) -> None:
+    """Remove all but the newest `KEEP_VERSIONS` sibling cache folders (ours only)."""
+    try:
+        dirs = [p for p in parent.iterdir() if p.is_dir() and p.name.startswith("sffaudit-")]
+    except OSError:
+        return
+    dirs.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in dirs[KEEP_VERSIONS:]:
+        if old != keep:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def cache_dir() -> Path:
+    """The cache folder for this version of the sources (created; falls back to the temp dir
+    when the preferred location is not writable)."""
+    name = f"sffaudit-{source_hash()}"
+    for base in (_base_dir(), Path(tempfile.gettempdir()) / "sffaudit-numba"):
+        target = base / name
+        try:
+            target.mkdir(parents=True, exist_ok=True)
+            os.utime(target)
+        except OSError:
+            continue
+        _prune(base, target)
+        return target
+    return Path(tempfile.gettempdir())
+
+
+def configure() -> Path:
+    """Point numba's cache at `cache_dir()`; idempotent. Returns the folder.
+
+    A `NUMBA_CACHE_DIR` inherited from a parent process of other sources is replaced by this
+    version's folder beside it."""
+    current = os.environ.get(_ENV, "")
+    if current and Path(current).name == f"sffaudit-{source_hash()}":
+        return Path(current)
+    if current and not Path(current).name.startswith("sffaudit-"):
+        os.environ.setdefault(_USER_ENV, current)
+    target = cache_dir()
+    os.environ[_ENV] = str(target)
+    if "numba" in sys.modules:  # imported before us: let numba re-read its environment
+        from numba.core import config
+
+        config.reload_config()
+    return target
