@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from sffaudit.errors import SffauditError
+from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.progress import progress_bar
 
 app = typer.Typer(
@@ -22,9 +23,6 @@ bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: the paper's tabl
 import_app = typer.Typer(no_args_is_help=True, help="Import drives made by other tools.")
 app.add_typer(bench_app, name="bench")
 app.add_typer(import_app, name="import")
-
-POLICIES = ("none", "autopilot", "rss", "sff")
-LEVELS = ("no", "low", "intermediate", "high")
 
 
 @app.command()
@@ -175,7 +173,6 @@ def bench_table(
         out_dir=out,
         predictor=str(predictor) if predictor else None,
         predictor_iterations=predictor_iterations,
-        echo=typer.echo,
     )
     typer.echo(result)
 

@@ -10,9 +10,9 @@ clone, CI, an installed wheel) share one. This lets compiled helpers live in one
 package and be called from any other (`sffaudit/sff/kernels/geometry.py`, `simulator/kernels.py`).
 
 The folder is `$NUMBA_CACHE_DIR/sffaudit-<hash>` when the user set `NUMBA_CACHE_DIR`, else
-`$XDG_CACHE_HOME/sffaudit/numba/<hash>` (`~/.cache/...`); the oldest folders beyond
-`KEEP_VERSIONS` are removed. `configure()` runs once, from `sffaudit/__init__.py`, before any of our
-kernels is defined.
+`$XDG_CACHE_HOME/sffaudit/numba/sffaudit-<hash>` (`~/.cache/...`); folders beyond the newest
+`KEEP_VERSIONS` that no import touched for a week are removed. `configure()` runs once, from
+`sffaudit/__init__.py`, before any of our kernels is defined.
 """
 
 from __future__ import annotations
@@ -22,9 +22,11 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 KEEP_VERSIONS = 4
+STALE_AFTER_S = 7 * 24 * 3600.0  # a folder unused this long may go (never one in use now)
 _ENV = "NUMBA_CACHE_DIR"
 _USER_ENV = "SFFAUDIT_USER_NUMBA_CACHE_DIR"  # the user's own setting, kept for child processes
 _ROOTS = ("sffaudit", "simulator")
@@ -53,14 +55,17 @@ def _base_dir() -> Path:
 
 
 def _prune(parent: Path, keep: Path) -> None:
-    """Remove all but the newest `KEEP_VERSIONS` sibling cache folders (ours only)."""
+    """Remove our sibling cache folders beyond the newest `KEEP_VERSIONS` that nobody has
+    imported for `STALE_AFTER_S` (each import touches its folder), so that two checkouts of other
+    versions running at once never delete each other's live cache."""
     try:
-        dirs = [p for p in parent.iterdir() if p.is_dir() and p.name.startswith("sffaudit-")]
+        dirs = [(p.stat().st_mtime, p) for p in parent.iterdir() if p.name.startswith("sffaudit-")]
     except OSError:
         return
-    dirs.sort(key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in dirs[KEEP_VERSIONS:]:
-        if old != keep:
+    dirs.sort(reverse=True)
+    now = time.time()
+    for mtime, old in dirs[KEEP_VERSIONS:]:
+        if old != keep and now - mtime > STALE_AFTER_S:
             shutil.rmtree(old, ignore_errors=True)
 
 

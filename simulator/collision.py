@@ -23,7 +23,7 @@ def new_contacts(
     """(K, 2) int64 row pairs (i < j) whose boxes overlap now and did not at the last call;
     updates `contact` (N, N) bool in place. Boxes are centred at (x, y) [m] with heading yaw."""
     out = np.empty((4 * x.shape[0] + 4, 2), np.int64)
-    k = _kernel(x, y, yaw, length, width, contact, out)
+    k = find_contacts(x, y, yaw, length, width, contact, out)
     return out[:k]
 
 
@@ -31,7 +31,7 @@ def boxes_overlap(x, y, yaw, length, width) -> np.ndarray:
     """(N, N) bool overlap matrix (diagonal False); for tests and one-off checks."""
     n = x.shape[0]
     contact = np.zeros((n, n), bool)
-    _kernel(
+    find_contacts(
         np.asarray(x, float),
         np.asarray(y, float),
         np.asarray(yaw, float),
@@ -44,7 +44,10 @@ def boxes_overlap(x, y, yaw, length, width) -> np.ndarray:
 
 
 @njit(cache=True)
-def _kernel(x, y, yaw, L, W, contact, out):
+def find_contacts(x, y, yaw, L, W, contact, out):
+    """New contacts of boxes (N,) at x, y [m], yaw [rad], length L, width W [m]: writes the
+    row pairs (i < j) into out (K, 2) int64, at most K, updates contact (N, N) bool; returns
+    the number of pairs written."""
     n = x.shape[0]
     radius = np.empty(n)
     for i in range(n):

@@ -12,6 +12,7 @@ from typing import Any
 
 from sffaudit.errors import ConfigError
 from sffaudit.log import ActorKind, VehicleSpec
+from sffaudit.log.names import LEVELS
 
 
 @dataclass(frozen=True)
@@ -87,11 +88,10 @@ class AggressionLevel:
     @staticmethod
     def named(name: str) -> AggressionLevel:
         """The level called `name` (no, low, intermediate, high); ConfigError otherwise."""
-        names = ("no", "low", "intermediate", "high")
         key = name.strip().lower()
-        if key not in names:
-            raise ConfigError(f"Unknown aggression level {name!r}; use one of {', '.join(names)}.")
-        k = names.index(key)
+        if key not in LEVELS:
+            raise ConfigError(f"Unknown aggression level {name!r}; use one of {', '.join(LEVELS)}.")
+        k = LEVELS.index(key)
         return AggressionLevel(key, k, 0.05 * k, 0.05 * k, 0.001 * k * k)
 
 

@@ -11,13 +11,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from simulator.kernels import helper
 
 
 def bicycle_step(
-    x: np.ndarray, y: np.ndarray, yaw: np.ndarray, speed: np.ndarray,
-    accel_cmd: np.ndarray, steer_cmd: np.ndarray, wheelbase_m: np.ndarray,
-    max_accel_mps2: np.ndarray, max_brake_mps2: np.ndarray, max_steer_rad: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    speed: np.ndarray,
+    accel_cmd: np.ndarray,
+    steer_cmd: np.ndarray,
+    wheelbase_m: np.ndarray,
+    max_accel_mps2: np.ndarray,
+    max_brake_mps2: np.ndarray,
+    max_steer_rad: np.ndarray,
     dt_s: float,
 ) -> tuple[np.ndarray, ...]:
     """Advance every actor by dt_s. All arrays (N,); returns new (x, y, yaw, speed, accel,
@@ -26,15 +34,22 @@ def bicycle_step(
     out = [np.array(a, dtype=np.float64, copy=True) for a in (x, y, yaw, speed)]
     acc = np.zeros_like(out[0])
     st = np.zeros_like(out[0])
-    bicycle_step_inplace(*out, acc, st, np.asarray(accel_cmd, np.float64),
-                         np.asarray(steer_cmd, np.float64), np.asarray(wheelbase_m, np.float64),
-                         np.asarray(max_accel_mps2, np.float64),
-                         np.asarray(max_brake_mps2, np.float64),
-                         np.asarray(max_steer_rad, np.float64), float(dt_s))
+    bicycle_step_inplace(
+        *out,
+        acc,
+        st,
+        np.asarray(accel_cmd, np.float64),
+        np.asarray(steer_cmd, np.float64),
+        np.asarray(wheelbase_m, np.float64),
+        np.asarray(max_accel_mps2, np.float64),
+        np.asarray(max_brake_mps2, np.float64),
+        np.asarray(max_steer_rad, np.float64),
+        float(dt_s),
+    )
     return (*out, acc, st)
 
 
-@njit(cache=True)
+@helper
 def bicycle_step_inplace(x, y, yaw, v, accel, steer, a_cmd, st_cmd, wb, amax, bmax, smax, dt):
     """In-place version of `bicycle_step` (writes x, y, yaw, v, accel, steer)."""
     for i in range(x.shape[0]):

@@ -1,25 +1,25 @@
 """Signal phases per crossroad: N-S green / yellow / all-red / E-W green / yellow / all-red.
 
-Each crossroad draws its two green durations and its cycle offset from the scenario seed.
+Each crossroad draws its two green durations and its cycle offset from the scenario seed;
+`LightTiming` holds the result and is passed to the kernels as is (a named tuple).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from sffaudit.log import LightState, RoadMap, TrafficLights
 from simulator.config import LightConfig
+from simulator.kernels import helper
 
 _GREEN, _YELLOW, _RED = int(LightState.GREEN), int(LightState.YELLOW), int(LightState.RED)
 
 
-@dataclass(frozen=True, eq=False)
-class LightTiming:
+class LightTiming(NamedTuple):
     """Per signal group g (G,): green_start_s / green_s within its junction's cycle [s];
-    cycle_s and offset_s (G,) of the group's junction; yellow_s [s]."""
+    cycle_s and offset_s (G,) of the group's junction; yellow_s [s] (a float)."""
 
     green_start_s: np.ndarray
     green_s: np.ndarray
@@ -29,6 +29,7 @@ class LightTiming:
 
     @classmethod
     def draw(cls, rm: RoadMap, cfg: LightConfig, rng: np.random.Generator) -> LightTiming:
+        """Each crossroad's two green durations [s] and cycle offset drawn from `rng`."""
         n_j = int(rm.junction_center.shape[0])
         green = rng.uniform(cfg.green_min_s, cfg.green_max_s, size=(n_j, 2))
         cycle = green.sum(axis=1) + 2 * (cfg.yellow_s + cfg.all_red_s)
@@ -36,13 +37,12 @@ class LightTiming:
         axis = np.asarray(rm.extra.get("signal_axis", np.zeros(rm.signal_junction.size)), int)
         j = rm.signal_junction
         start = np.where(axis == 0, 0.0, green[j, 0] + cfg.yellow_s + cfg.all_red_s)
-        return cls(start, green[j, axis], cycle[j], offset[j], cfg.yellow_s)
+        return cls(start, green[j, axis], cycle[j], offset[j], float(cfg.yellow_s))
 
     def states(self, t_s: float) -> np.ndarray:
         """(G,) int8 LightState of every group at time t_s."""
         out = np.empty(self.cycle_s.shape[0], np.int8)
-        _states(float(t_s), self.offset_s, self.cycle_s, self.green_start_s, self.green_s,
-                float(self.yellow_s), out)
+        light_states(float(t_s), self, out)
         return out
 
     def lights(self, step: int, dt_s: float) -> TrafficLights:
@@ -51,8 +51,16 @@ class LightTiming:
         return TrafficLights(ids=np.arange(st.size, dtype=np.int32), state=st)
 
 
-@njit(cache=True)
-def _states(t_s, offset, cycle, start, green, yellow, out):
+@helper
+def light_states(t_s, timing, out):
+    """Write into out (G,) int8 the LightState of every group at time t_s [s]."""
+    offset, cycle, start, green = (
+        timing.offset_s,
+        timing.cycle_s,
+        timing.green_start_s,
+        timing.green_s,
+    )
+    yellow = timing.yellow_s
     for g in range(out.shape[0]):
         ph = (t_s + offset[g]) % cycle[g] - start[g]
         if ph < 0.0:

@@ -9,110 +9,45 @@ stop line on red, arrivals at the destination, and actors that left every lane (
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
-
 from sffaudit.log import LightState
-from simulator import lanekernels
-from simulator.lanekernels import project_local, watch_sources
-from simulator.town import LaneGeometry
+from simulator.kernels import helper, project_local
 
 _RED = int(LightState.RED)
 
 
 EV_RED, EV_LANE_CHANGE, EV_ARRIVED, EV_STRAY = 1, 2, 4, 8
+STRAY_M = 4.0  # an actor this far off its lane's centre line left every lane
 
 
-def track(
-    g: LaneGeometry,
-    x,
-    y,
-    length,
-    lane,
-    s,
-    d,
-    dest_lane,
-    dest_s,
-    light_state,
-    next_conn,
-    prev_lane,
-    ev: np.ndarray,
-    lc_from: np.ndarray,
-) -> int:
-    """Update lane, s, d, next_conn, prev_lane (the lane before the last lane end), each (N,),
-    in place, and fill ev (N,) uint8 with EV_* bits (front crossed a stop line on red, moved
-    to a neighbour lane, arrived at its destination, left every lane) and lc_from (N,) int32
-    with the lane left by a lane change. Returns the
-    number of actors with any event."""
-    return _kernel(
-        g.pts,
-        g.s,
-        g.lane_start,
-        g.length,
-        g.width,
-        g.left,
-        g.right,
-        g.junction,
-        g.stop_s,
-        g.stop_signal,
-        g.toward,
-        x,
-        y,
-        length,
-        lane,
-        s,
-        d,
-        dest_lane,
-        dest_s,
-        light_state,
-        next_conn,
-        prev_lane,
-        ev,
-        lc_from,
-    )
+@helper
+def localise(geo, actors, memory, light, ev, lc_from):
+    """Update actors.lane, s, d, next_conn and prev_lane (the lane before the last lane end),
+    each (N,), in place, and fill ev (N,) uint8 with EV_* bits (front crossed a stop line on
+    red, moved to a neighbour lane, arrived at its destination, left every lane) and lc_from
+    (N,) int32 with the lane left by a lane change (-1 none).
 
-
-@njit(cache=True)
-def _kernel(
-    pts,
-    vs,
-    lane_start,
-    length,
-    width,
-    left,
-    right,
-    junction,
-    stop_s,
-    stop_signal,
-    toward,
-    x,
-    y,
-    L,
-    lane,
-    s,
-    d,
-    dest,
-    dest_s,
-    light,
-    next_conn,
-    prev_lane,
-    ev,
-    lc_from,
-):
+    geo `KernelGeometry`, actors `Actors`, memory `DriverMemory` (its destination), light (G,)
+    int8. Returns the number of actors with any event."""
+    x, y, L = actors.x, actors.y, actors.length
+    lane, s, d = actors.lane, actors.s, actors.d
+    next_conn, prev_lane = actors.next_conn, actors.prev_lane
+    dest, dest_s = memory.dest_lane, memory.dest_s
+    length, width, left, right = geo.length, geo.width, geo.left, geo.right
+    junction, stop_s, stop_signal, toward = geo.junction, geo.stop_s, geo.stop_signal, geo.toward
     count = 0
     for i in range(x.shape[0]):
         e = 0
         lc_from[i] = -1
         li = lane[i]
         s_prev = s[i]
-        sn, dn, over = project_local(pts, vs, lane_start, length, li, s_prev, x[i], y[i])
+        sn, dn, over = project_local(geo, li, s_prev, x[i], y[i])
         ln = li
         if over > 0.0:
             nx = toward[dest[i], li]
             if nx >= 0:
                 ln = nx
                 prev_lane[i] = li
-                sn, dn, over = project_local(pts, vs, lane_start, length, nx, over, x[i], y[i])
+                sn, dn, over = project_local(geo, nx, over, x[i], y[i])
         if stop_s[li] >= 0.0:
             f_prev = s_prev + 0.5 * L[i]
             f_new = (sn if ln == li else length[li] + sn) + 0.5 * L[i]
@@ -126,7 +61,7 @@ def _kernel(
             nb = right[ln]
         if nb >= 0:
             sg = sn * length[nb] / max(length[ln], 1e-9)
-            s2, d2, _o = project_local(pts, vs, lane_start, length, nb, sg, x[i], y[i])
+            s2, d2, _o = project_local(geo, nb, sg, x[i], y[i])
             if abs(d2) < abs(dn):
                 lc_from[i] = ln
                 e |= EV_LANE_CHANGE
@@ -134,7 +69,7 @@ def _kernel(
         lane[i] = ln
         s[i] = sn
         d[i] = dn
-        if abs(dn) > 4.0:
+        if abs(dn) > STRAY_M:
             e |= EV_STRAY
         if ln == dest[i] and sn >= dest_s[i]:
             e |= EV_ARRIVED
@@ -147,6 +82,3 @@ def _kernel(
         if e:
             count += 1
     return count
-
-
-watch_sources(_kernel, lanekernels)

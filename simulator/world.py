@@ -7,9 +7,10 @@ new actor (new id) at a free place; an ego collision ends the run. All randomnes
 generators spawned from the reset seed, so one seed gives bit-identical runs.
 
 The numeric part of a step (drivers, bicycle, localisation, contacts, collision timers, lights)
-is one numba call, `_step_kernel`, on a few per-actor blocks; Python keeps the random draws, the
-events, respawns and the observation. An observation copies each block once and hands out
-views of the copies, so it never aliases what the world changes later."""
+is one numba call, `step.step_kernel`, on named views (`state.Actors`) of a few per-actor
+blocks; Python keeps the random draws, the events, respawns and the observation. An observation
+copies each block once and hands out views of the copies, so it never aliases what the world
+changes later."""
 
 from __future__ import annotations
 
@@ -17,21 +18,17 @@ import functools
 from dataclasses import dataclass, fields, is_dataclass
 
 import numpy as np
-from numba import njit
 
 from sffaudit.log import ActorFlag, ActorStates, Event, EventKind, RoadMap, TrafficLights
 from sffaudit.log.observation import Observation
-from simulator import collision, drivers, dynamics, lanekernels, lights, tracking
-from simulator.collision import _kernel as _contacts_kernel
 from simulator.config import ScenarioConfig, TownConfig
-from simulator.drivers import _drive_kernel, param_vector
-from simulator.dynamics import bicycle_step_inplace
-from simulator.lanekernels import watch_sources
-from simulator.lights import LightTiming, _states
-from simulator.state import DriverState
-from simulator.town import LaneGeometry, build_town
+from simulator.drivers import drive_params
+from simulator.lanes import LaneGeometry
+from simulator.lights import LightTiming
+from simulator.state import Actors, DriverState
+from simulator.step import StepBuffers, step_kernel
+from simulator.town import build_town
 from simulator.tracking import EV_ARRIVED, EV_LANE_CHANGE, EV_RED, EV_STRAY
-from simulator.tracking import _kernel as _track_kernel
 
 EGO_ROW = 0
 _F_COLLIDED = int(ActorFlag.COLLIDED)
@@ -39,7 +36,7 @@ _F_COLLIDED = int(ActorFlag.COLLIDED)
 _F_ROWS = ("x", "y", "yaw", "speed", "accel", "steer", "length", "width", "s", "d")
 _SPEC_ROWS = ("wheelbase", "max_accel", "comfort_brake", "max_brake", "max_steer", "speed_factor")
 _I_ROWS = ("lane", "next_conn", "prev_lane")
-_ROW_VIEWS = frozenset(_F_ROWS + _SPEC_ROWS + _I_ROWS)
+_ROW_VIEWS = frozenset(_F_ROWS + _SPEC_ROWS + _I_ROWS + ("_actors",))
 
 
 @dataclass(frozen=True)
@@ -77,7 +74,7 @@ class World:
     def __init__(self, config: ScenarioConfig | None = None) -> None:
         self.config = config or ScenarioConfig()
         self.road_map, self.geometry = town_of(self.config.town)
-        self._params = param_vector(self.config.driver, self.config.aggression, self.config.dt_s)
+        self._params = drive_params(self.config.driver, self.config.aggression, self.config.dt_s)
         self._road_lanes = np.flatnonzero(self.road_map.junction < 0)
         self._specs = self.config.vehicle_specs()
         self._n = 1 + self.config.n_npcs
@@ -106,9 +103,9 @@ class World:
         self._f = np.zeros((10, n))
         self._spec = np.zeros((6, n))
         self._i = np.full((3, n), -1, np.int32)
+        self.flags = np.zeros(n, np.uint32)
         self._bind_rows()
         self.lane[:] = 0
-        self.flags = np.zeros(n, np.uint32)
         self.id = np.arange(n, dtype=np.int64)
         self.kind = np.zeros(n, np.int8)
         self.collided_s = np.zeros(n)
@@ -132,14 +129,18 @@ class World:
         self._ev = np.zeros(n, np.uint8)
         self._lc_from = np.full(n, -1, np.int32)
         self._n_collided = 0
+        self._buffers = StepBuffers(self.collided_s, self.contact, self._pairs, self._ev,
+                                    self._lc_from)
         self._route_cache = (-1, -1, np.zeros(0, np.int32))
         return self._observe()
 
     def _bind_rows(self) -> None:
-        """Name the rows of the blocks (`self.x` is `self._f[0]`, ...)."""
+        """Name the rows of the blocks (`self.x` is `self._f[0]`, ...) and bundle them, with
+        the flags, as the `Actors` the kernels take."""
         for names, block in ((_F_ROWS, self._f), (_SPEC_ROWS, self._spec), (_I_ROWS, self._i)):
             for name, row in zip(names, block, strict=True):
                 setattr(self, name, row)
+        self._actors = Actors(**{name: getattr(self, name) for name in Actors._fields})
 
     def __getstate__(self) -> dict:
         # copy / pickle would turn the row views into independent arrays: keep the blocks only
@@ -211,34 +212,18 @@ class World:
         cfg = self.config
         dt = cfg.dt_s
         u = self._rng_drive.random((self._n, 4))
-        tm = self._timing
         tracking_collided = self._n_collided != 0
-        n_ev, n_pairs, n_hit, n_due = _step_kernel(
+        n_ev, n_pairs, n_hit, n_due = step_kernel(
             u,
             self._params,
-            *self.geometry.packed,
-            self._f,
-            self._spec,
-            self._i,
-            self.flags,
-            self.collided_s,
-            self.driver.f,
-            self.driver.i,
-            self.driver.b,
-            self.contact,
-            self._pairs,
-            self._ev,
-            self._lc_from,
+            self.geometry.kernel,
+            self._actors,
+            self.driver.memory,
+            self._timing,
             self._light_state,
-            float(ego_accel_mps2),
-            float(ego_steer_rad),
-            dt,
+            self._buffers,
+            (float(ego_accel_mps2), float(ego_steer_rad)),
             float((self._step + 1) * dt),
-            tm.offset_s,
-            tm.cycle_s,
-            tm.green_start_s,
-            tm.green_s,
-            float(tm.yellow_s),
             float(cfg.respawn_after_s),
             tracking_collided,
         )
@@ -317,6 +302,7 @@ class World:
 
     # ------------------------------------------------------------------ observe
     def ego_route(self) -> np.ndarray:
+        """(R,) int32 lanes from the ego's lane to its destination (cached per pair)."""
         lane, dest = int(self.lane[EGO_ROW]), int(self.driver.dest_lane[EGO_ROW])
         if self._route_cache[0] != lane or self._route_cache[1] != dest:
             self._route_cache = (lane, dest, self.geometry.route(lane, dest))
@@ -368,165 +354,3 @@ class World:
             next_connector=i[1],
             previous_lane=i[2],
         )
-
-
-@njit(cache=True)
-def _step_kernel(
-    u,
-    params,
-    lane_f,
-    lane_i,
-    rank,
-    lane_start,
-    pts,
-    vs,
-    conflict,
-    zones,
-    hops,
-    F,
-    spec,
-    I,
-    flags,
-    collided_s,
-    drv_f,
-    drv_i,
-    drv_b,
-    contact,
-    pairs,
-    ev,
-    lc_from,
-    light,
-    ego_accel,
-    ego_steer,
-    dt,
-    t_next,
-    offset,
-    cycle,
-    green_start,
-    green,
-    yellow,
-    respawn_after_s,
-    tracking_collided,
-):
-    """One world step in one call: drive the NPC rows, integrate every row, localise, find new
-    contacts and flag them, count time since collision, then the lights at t_next (in place).
-
-    Geometry as `*LaneGeometry.packed`; F (10, N) / spec (6, N) / I (3, N) the world's blocks
-    (`_F_ROWS`, `_SPEC_ROWS`, `_I_ROWS`), flags (N,) uint32, collided_s (N,) [s]; the driver
-    state blocks; contact (N, N) bool; pairs (K, 2) int64 out; ev (N,) uint8 / lc_from (N,)
-    int32 out (see `tracking`); light (G,) int8, read by the drivers and the localisation and
-    then set to the states at t_next [s] from the `LightTiming` arrays.
-
-    Returns (number of actors with tracking events, number of new contact pairs in `pairs`,
-    number of collided actors, number of those due for a respawn)."""
-    n = F.shape[1]
-    x, y, yaw, v, accel, steer, L, W, s, d = (
-        F[0],
-        F[1],
-        F[2],
-        F[3],
-        F[4],
-        F[5],
-        F[6],
-        F[7],
-        F[8],
-        F[9],
-    )
-    lane, next_conn, prev_lane = I[0], I[1], I[2]
-    rows = np.arange(1, n)
-    m = n - 1
-    out_a = np.zeros(m)
-    out_steer = np.zeros(m)
-    out_reason = np.zeros(m, np.int8)
-    out_bind = np.full(m, -1, np.int64)
-    out_dist = np.zeros(m)
-    _drive_kernel(
-        rows,
-        u,
-        params,
-        lane_f,
-        lane_i,
-        rank,
-        lane_start,
-        pts,
-        vs,
-        conflict,
-        zones,
-        hops,
-        x,
-        y,
-        yaw,
-        v,
-        L,
-        W,
-        spec,
-        lane,
-        s,
-        d,
-        next_conn,
-        prev_lane,
-        flags,
-        light,
-        drv_f,
-        drv_i,
-        drv_b,
-        out_a,
-        out_steer,
-        out_reason,
-        out_bind,
-        out_dist,
-    )
-    a_cmd = np.empty(n)
-    st_cmd = np.empty(n)
-    a_cmd[0] = ego_accel
-    st_cmd[0] = ego_steer
-    for r in range(m):
-        a_cmd[r + 1] = out_a[r]
-        st_cmd[r + 1] = out_steer[r]
-    bicycle_step_inplace(
-        x, y, yaw, v, accel, steer, a_cmd, st_cmd, spec[0], spec[1], spec[3], spec[4], dt
-    )
-    n_ev = _track_kernel(
-        pts,
-        vs,
-        lane_start,
-        lane_f[0],
-        lane_f[1],
-        lane_i[0],
-        lane_i[1],
-        lane_i[2],
-        lane_f[3],
-        lane_i[3],
-        hops[1],
-        x,
-        y,
-        L,
-        lane,
-        s,
-        d,
-        drv_i[0],
-        drv_f[0],
-        light,
-        next_conn,
-        prev_lane,
-        ev,
-        lc_from,
-    )
-    n_pairs = _contacts_kernel(x, y, yaw, L, W, contact, pairs)
-    for k in range(n_pairs):
-        flags[pairs[k, 0]] |= _F_COLLIDED
-        flags[pairs[k, 1]] |= _F_COLLIDED
-    n_hit = 0
-    n_due = 0
-    if tracking_collided or n_pairs > 0:
-        for i in range(n):
-            if flags[i] & _F_COLLIDED:
-                collided_s[i] += dt
-                n_hit += 1
-                if collided_s[i] > respawn_after_s:
-                    n_due += 1
-    _states(t_next, offset, cycle, green_start, green, yellow, light)
-    return n_ev, n_pairs, n_hit, n_due
-
-
-watch_sources(_step_kernel, drivers, tracking, collision, lights, dynamics, lanekernels)

@@ -14,11 +14,13 @@ The verdict for a collision between A and B at step k_c:
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 
+from sffaudit.log.findings import AuditEvent, Collision, Violation
 from sffaudit.log.types import StateSeries
 
 STOPPED_MPS = 0.1
@@ -73,10 +75,10 @@ def _geometric_fault(series: StateSeries, row: int, col_a: int, col_b: int, cls:
 
 def _first_violation(
     pairs: pd.DataFrame, actor: int, other: int, lo: int, hi: int, tol: float
-) -> dict[str, Any]:
+) -> Violation:
     """First step in [lo, hi] where `actor` violated its constraint against `other`."""
     if pairs.empty:
-        return {"first_step": None, "min_margin": 0.0, "steps": 0}
+        return Violation(first_step=None, min_margin=0.0, steps=0)
     a_is = (pairs["a_id"] == actor) & (pairs["b_id"] == other)
     b_is = (pairs["b_id"] == actor) & (pairs["a_id"] == other)
     win = (pairs["step"] >= lo) & (pairs["step"] <= hi)
@@ -88,46 +90,40 @@ def _first_violation(
     ).sort_values("step")
     bad = margins[margins["m"] < -tol]
     if bad.empty:
-        return {
-            "first_step": None,
-            "min_margin": float(margins["m"].min()) if len(margins) else 0.0,
-            "steps": 0,
-        }
-    return {
-        "first_step": int(bad["step"].iloc[0]),
-        "min_margin": float(bad["m"].min()),
-        "steps": int(len(bad)),
-    }
+        return Violation(
+            first_step=None,
+            min_margin=float(margins["m"].min()) if len(margins) else 0.0,
+            steps=0,
+        )
+    return Violation(
+        first_step=int(bad["step"].iloc[0]), min_margin=float(bad["m"].min()), steps=int(len(bad))
+    )
 
 
 def blame(
     series: StateSeries,
-    collisions: list[dict[str, Any]],
+    collisions: Sequence[Collision],
     pairs: pd.DataFrame,
-    events: list[dict[str, Any]],
+    events: Sequence[AuditEvent],
     *,
     dt_s: float,
     window_s: float = 3.0,
     tie_s: float = 0.25,
     tol: float = 1e-6,
-) -> list[dict[str, Any]]:
-    """Add the blame verdict to each collision dict (needs step, row, a_id, b_id); returns them."""
+) -> list[Collision]:
+    """Each collision with its blame verdict filled in (from step, row, a_id, b_id)."""
     window = int(round(window_s / dt_s))
     tie = int(round(tie_s / dt_s))
     out = []
     for c in collisions:
-        a_id, b_id, step, row = c["a_id"], c["b_id"], c["step"], c["row"]
+        a_id, b_id, step, row = c.a_id, c.b_id, c.step, c.row
         ca, cb = series.column(a_id), series.column(b_id)
         cls = geometric_class(series, row, ca, cb)
         va = _first_violation(pairs, a_id, b_id, step - window, step, tol)
         vb = _first_violation(pairs, b_id, a_id, step - window, step, tol)
-        red = {
-            e["actor"]
-            for e in events
-            if e["kind"] == "red_light" and step - window <= e["step"] <= step
-        }
+        red = {e.actor for e in events if e.kind == "red_light" and step - window <= e.step <= step}
         basis, at_fault = "", []
-        fa, fb = va["first_step"], vb["first_step"]
+        fa, fb = va.first_step, vb.first_step
         if fa is not None or fb is not None:
             if fb is None or (fa is not None and fa < fb - tie):
                 at_fault, basis = [a_id], "sff"
@@ -145,18 +141,18 @@ def blame(
         else:
             at_fault = [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)]
             basis = "geometry"
-        verdict = _verdict_text(a_id, b_id, cls, va, vb, at_fault, basis, red, dt_s)
+        verdict = _verdict_text(a_id, b_id, cls, va, vb, at_fault, basis, red)
         out.append(
-            {
-                **c,
-                "geometric_class": cls,
-                "violation_a": va,
-                "violation_b": vb,
-                "red_light_runners": sorted(red & {a_id, b_id}),
-                "at_fault": at_fault,
-                "basis": basis,
-                "verdict": verdict,
-            }
+            dataclasses.replace(
+                c,
+                geometric_class=cls,
+                violation_a=va,
+                violation_b=vb,
+                red_light_runners=tuple(sorted(red & {a_id, b_id})),
+                at_fault=tuple(at_fault),
+                basis=basis,
+                verdict=verdict,
+            )
         )
     return out
 
@@ -165,19 +161,18 @@ def _verdict_text(
     a: int,
     b: int,
     cls: str,
-    va: dict,
-    vb: dict,
+    va: Violation,
+    vb: Violation,
     at_fault: list[int],
     basis: str,
     red: set[int],
-    dt_s: float,
 ) -> str:
-    def viol(actor: int, v: dict) -> str:
-        if v["first_step"] is None:
+    def viol(actor: int, v: Violation) -> str:
+        if v.first_step is None:
             return f"#{actor} kept the SFF constraint"
         return (
-            f"#{actor} left the SFF constraint at step {v['first_step']} "
-            f"(min margin {v['min_margin']:.3g}, {v['steps']} steps)"
+            f"#{actor} left the SFF constraint at step {v.first_step} "
+            f"(min margin {v.min_margin:.3g}, {v.steps} steps)"
         )
 
     who = " and ".join(f"#{x}" for x in at_fault) if at_fault else "nobody"

@@ -34,7 +34,7 @@ def _control_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, n
     d = log.decisions
     if d.empty or T < 2:
         return applicable, ok
-    spec = log.meta.vehicle_specs.get(str(int(s.kind[0, ego_col])))
+    spec = log.meta.spec(int(s.kind[0, ego_col]))
     if spec is None:
         return applicable, ok
     dec = pd.DataFrame({"step": s.steps}).merge(
@@ -42,8 +42,8 @@ def _control_check(log: RunLog, ego_col: int, tol: float) -> tuple[np.ndarray, n
         on="step",
         how="left",
     )
-    a_dec = np.clip(dec["accel_mps2"].to_numpy(), -spec["max_brake_mps2"], spec["max_accel_mps2"])
-    st_dec = np.clip(dec["steer_rad"].to_numpy(), -spec["max_steer_rad"], spec["max_steer_rad"])
+    a_dec = np.clip(dec["accel_mps2"].to_numpy(), -spec.max_brake_mps2, spec.max_accel_mps2)
+    st_dec = np.clip(dec["steer_rad"].to_numpy(), -spec.max_steer_rad, spec.max_steer_rad)
     nxt_valid = s.valid[1:, ego_col] & s.valid[:-1, ego_col]
     moving = s.speed[1:, ego_col] > 1e-6
     consecutive = np.diff(s.steps) == 1

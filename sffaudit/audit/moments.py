@@ -3,10 +3,14 @@ episode, the top-k highest-potential moments, every hard brake."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from sffaudit.log.findings import Collision
+from sffaudit.log.names import HARD_BRAKE_MPS2
 
 _NUMBERS = (
     "ego_speed_mps",
@@ -53,10 +57,10 @@ def _moment(steps: pd.DataFrame, i: int, why: str, detail: str = "") -> dict[str
 
 def select_moments(
     steps: pd.DataFrame,
-    collisions: list[dict[str, Any]],
+    collisions: Sequence[Collision],
     *,
     top_k: int = 5,
-    hard_brake_mps2: float = 4.05,
+    hard_brake_mps2: float = HARD_BRAKE_MPS2,
     min_separation_steps: int = 40,
 ) -> list[dict[str, Any]]:
     """Moments sorted by step; each a dict (step, t_s, why, detail, decision, rationale,
@@ -66,8 +70,8 @@ def select_moments(
     out: list[dict[str, Any]] = []
     index_of_step = pd.Series(np.arange(len(steps)), index=steps["step"].to_numpy())
     for c in collisions:
-        i = int(index_of_step.get(c["step"], len(steps) - 1))
-        out.append(_moment(steps, i, "collision", c.get("verdict", "")))
+        i = int(index_of_step.get(c.step, len(steps) - 1))
+        out.append(_moment(steps, i, "collision", c.verdict))
     for i in _onsets(steps["ego_violation"].to_numpy()):
         out.append(
             _moment(

@@ -42,7 +42,8 @@ from sffaudit.predictor.modes import (
     own_slice_count,
     pair_common_slices,
 )
-from sffaudit.predictor.raster import build_static_layers, rasterize_series, stop_values
+from sffaudit.predictor.raster import build_static_layers, stop_values
+from sffaudit.predictor.raster_states import rasterize_series
 from sffaudit.sff import SffConfig, build_lane_table, constraint_margin
 from sffaudit.sff.constraint import procedure_control
 from sffaudit.sff.potential import spacetime_kernel
@@ -356,7 +357,7 @@ def _margins(
     if pa.shape[0] == 0:
         return np.zeros(0), np.zeros(0)
     series = log.states
-    brake_by, wheel_by = spec_tables(log.meta.vehicle_specs, series.kind[series.valid])
+    brake_by, wheel_by = spec_tables(log.meta.specs, series.kind[series.valid])
     used = np.unique(np.concatenate([pa, pb]))
     kind = col_of("kind")[used].astype(np.int64)
     brake = np.array([brake_by.get(int(k), 6.0) for k in kind])
@@ -378,7 +379,6 @@ def _margins(
         margin_m=config.margin_m,
         along_lane=along,
         lanes=lanes,
-        blend_m=config.blend_m,
     )
     proc = procedure_control(rows, lanes, wheel, config.blend_m)
     control = np.stack([col_of("accel")[used], col_of("steer")[used]], 1).astype(float)

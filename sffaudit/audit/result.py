@@ -13,6 +13,8 @@ from typing import Any
 import pandas as pd
 
 from sffaudit.errors import ConfigError
+from sffaudit.log.findings import AuditEvent, Collision
+from sffaudit.log.names import HARD_BRAKE_MPS2
 from sffaudit.log.reader import RunLog
 from sffaudit.metrics.registry import MetricResult
 
@@ -33,7 +35,7 @@ class AuditConfig:
     predictor_path: str | None = None
     sff_procedure: str = "brake-along-lane"
     blame_window_s: float = 3.0
-    hard_brake_mps2: float = 4.05
+    hard_brake_mps2: float = HARD_BRAKE_MPS2
     top_k: int = 5
     consistency_tol: float = 0.05
     rss: bool = True
@@ -63,9 +65,9 @@ class AuditResult:
         decision_nominal_mps2, decision_rationale, consistent.
     pairs: one row per pair-step with rho > 0: step, t_s, a_id, b_id, rho, grad_a_{px,py,yaw,v},
         grad_b_{px,py,yaw,v}, margin_a, margin_b, dist_m.
-    events: log events plus derived ones, each a dict (step, t_s, kind, actor, other, x, y, detail,
-        tags: list of SOTIF triggering conditions).
-    collisions: one dict per collision with the blame verdict (see `sffaudit.audit.blame`).
+    events: log events plus derived ones (`AuditEvent`: step, t_s, kind, actor, other, x, y,
+        detail, tags: the SOTIF triggering conditions), sorted by (step, kind).
+    collisions: one `Collision` per contact episode with its blame verdict (`audit.blame`).
     consistency: online-vs-recomputed comparison (n_compared, n_flagged, worst rows).
     metrics: keyed by metric name.
     moments: the explained moments of the trace (dicts: step, why, decision, rationale, numbers).
@@ -76,8 +78,8 @@ class AuditResult:
     config: AuditConfig
     steps: pd.DataFrame
     pairs: pd.DataFrame
-    events: list[dict[str, Any]]
-    collisions: list[dict[str, Any]]
+    events: list[AuditEvent]
+    collisions: list[Collision]
     consistency: Mapping[str, Any]
     metrics: Mapping[str, MetricResult]
     moments: list[dict[str, Any]]

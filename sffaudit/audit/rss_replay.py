@@ -26,18 +26,16 @@ from sffaudit.log.reader import RunLog
 from sffaudit.log.types import TrafficLights
 from sffaudit.rss import constellation as cs
 from sffaudit.rss import kernels as kn
-from sffaudit.rss.check import (
-    _EVALUATOR_TEXT,
-    LON_BRAKE_MIN,
-    LON_BRAKE_MIN_CORRECT,
-    RssChecker,
-    binding_rows,
+from sffaudit.rss.check import RssChecker, binding_rows, verdicts
+from sffaudit.rss.dynamics import (
+    RssDynamics,
     dynamics_vector,
+    ego_vehicle_dynamics,
+    other_vehicle_dynamics,
     standing_dynamics_matrix,
-    verdicts,
 )
-from sffaudit.rss.dynamics import RssDynamics, ego_vehicle_dynamics, other_vehicle_dynamics
 from sffaudit.rss.frames import WorldCache
+from sffaudit.rss.result import EVALUATOR_TEXT, LON_BRAKE_MIN, LON_BRAKE_MIN_CORRECT
 from sffaudit.rss.world import (
     EgoSteps,
     ObjectRows,
@@ -181,7 +179,7 @@ def _fill(
         c[has] = vals
         out[col] = c
     rule = np.full(T, NO_OBJECT_RULE, dtype=object)
-    rule[has] = [_EVALUATOR_TEXT[int(e)] for e in lon_ev[r]]
+    rule[has] = [EVALUATOR_TEXT[int(e)] for e in lon_ev[r]]
     out["rss_rule"] = rule
     return out
 

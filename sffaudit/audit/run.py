@@ -6,9 +6,9 @@ imports the simulator, so it audits logs the simulator did not make (SUMO import
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -23,6 +23,7 @@ from sffaudit.audit.sff_replay import ego_view, recompute_pairs
 from sffaudit.audit.summary import build_summary
 from sffaudit.audit.triggers import detect_triggers
 from sffaudit.log import read
+from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.log.reader import RunLog
 from sffaudit.metrics import MetricContext, compute_metrics
 from sffaudit.sff import SffConfig
@@ -88,15 +89,23 @@ def _decision_columns(log: RunLog) -> pd.DataFrame:
     return merged.drop(columns="step")
 
 
-def _event_dicts(log: RunLog) -> list[dict[str, Any]]:
+def _log_events(log: RunLog) -> list[AuditEvent]:
+    """The logged events as records (no tags: triggers are derived separately)."""
     if log.events.empty:
         return []
-    recs = log.events.to_dict("records")
-    for e in recs:
-        e["step"], e["actor"], e["other"] = int(e["step"]), int(e["actor"]), int(e["other"])
-        e["kind"] = str(e["kind"])
-        e["tags"] = []
-    return recs
+    return [
+        AuditEvent(
+            step=int(e["step"]),
+            t_s=e["t_s"],
+            kind=str(e["kind"]),
+            actor=int(e["actor"]),
+            other=int(e["other"]),
+            x=e["x"],
+            y=e["y"],
+            detail=e["detail"],
+        )
+        for e in log.events.to_dict("records")
+    ]
 
 
 def sff_config_for(config: AuditConfig) -> SffConfig:
@@ -128,7 +137,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
 
         pairs, any_max = recompute_pairs_predictor(log, sff_config, config.predictor_path)
     else:
-        pairs, any_max = recompute_pairs(series, log.road_map, log.meta.vehicle_specs, sff_config)
+        pairs, any_max = recompute_pairs(series, log.road_map, log.meta.specs, sff_config)
     lap("sff")
     steps = pd.DataFrame({"step": series.steps, "t_s": series.t_s})
     steps = pd.concat([steps, _ego_kinematics(log, ego_col)], axis=1)
@@ -163,7 +172,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         steps = pd.concat([steps, rss_cols], axis=1)
     lap("rss")
     steps = pd.concat([steps, _decision_columns(log)], axis=1)
-    events = _event_dicts(log)
+    events = _log_events(log)
     collisions = find_collisions(series, log.events)
     collisions = blame(
         series,
@@ -178,16 +187,14 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         series, events, pairs, log.road_map, ego_id, hard_brake_mps2=config.hard_brake_mps2
     )
     window = int(round(config.blame_window_s / log.dt_s))
-    for c in collisions:
-        c["triggers"] = sorted(
-            {
-                tag
-                for tr in triggers
-                if c["step"] - window <= tr["step"] <= c["step"]
-                for tag in tr["tags"]
-            }
+
+    def tags_before(c: Collision) -> tuple[str, ...]:
+        return tuple(
+            sorted({t for tr in triggers if c.step - window <= tr.step <= c.step for t in tr.tags})
         )
-    events = sorted(events + triggers, key=lambda e: (e["step"], e["kind"]))
+
+    collisions = [dataclasses.replace(c, triggers=tags_before(c)) for c in collisions]
+    events = sorted(events + triggers, key=lambda e: (e.step, e.kind))
     lap("collisions_blame_triggers")
     consistency = check_consistency(log, steps, ego_col, tol=config.consistency_tol)
     steps["consistent"] = consistency.pop("per_step")
@@ -204,7 +211,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     metrics = compute_metrics(ctx)
     moments = select_moments(
         steps,
-        [c for c in collisions if ego_id < 0 or ego_id in (c["a_id"], c["b_id"])],
+        [c for c in collisions if ego_id < 0 or c.involves(ego_id)],
         top_k=config.top_k,
         hard_brake_mps2=config.hard_brake_mps2,
     )

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.log.roadmap import RoadMap
-from sffaudit.log.types import ActorKind, StateSeries
+from sffaudit.log.types import ActorKind, StateSeries, VehicleSpec
 from sffaudit.sff import SffConfig, audit_pairs
 
 # Used only for kinds a log's metadata does not describe (for example imported OTHER actors).
@@ -20,18 +20,17 @@ DEFAULT_LENGTH_M = 4.7
 
 
 def spec_tables(
-    vehicle_specs: Mapping[str, Mapping[str, Any]], kinds: np.ndarray, brake: str = "max"
+    specs: Mapping[int, VehicleSpec], kinds: np.ndarray, brake: str = "max"
 ) -> tuple[dict[int, float], dict[int, float]]:
     """(brake_mps2_by_kind, wheelbase_m_by_kind) for every kind in `kinds`, from the run
-    metadata's vehicle specs; `brake` is "max" or "comfort"."""
-    key = "max_brake_mps2" if brake == "max" else "comfort_brake_mps2"
+    metadata's vehicle specs (`RunMeta.specs`); `brake` is "max" or "comfort"."""
     brake_by: dict[int, float] = {}
     wheel_by: dict[int, float] = {}
     for k in {int(x) for x in np.unique(kinds)} | {int(ActorKind.OTHER)}:
-        spec = vehicle_specs.get(str(k))
+        spec = specs.get(k)
         if spec is not None:
-            brake_by[k] = float(spec[key])
-            wheel_by[k] = float(spec["wheelbase_m"])
+            brake_by[k] = float(spec.max_brake_mps2 if brake == "max" else spec.comfort_brake_mps2)
+            wheel_by[k] = float(spec.wheelbase_m)
         else:
             brake_by[k] = DEFAULT_BRAKE_MPS2
             wheel_by[k] = DEFAULT_WHEELBASE_FRACTION * DEFAULT_LENGTH_M
@@ -41,11 +40,12 @@ def spec_tables(
 def recompute_pairs(
     series: StateSeries,
     road_map: RoadMap,
-    vehicle_specs: Mapping[str, Mapping[str, Any]],
+    specs: Mapping[int, VehicleSpec],
     config: SffConfig,
 ) -> tuple[pd.DataFrame, np.ndarray]:
-    """Every pair-step with rho > 0 (with forces and margins) and the per-row max rho (T,)."""
-    brake_by, wheel_by = spec_tables(vehicle_specs, series.kind[series.valid])
+    """Every pair-step with rho > 0 (with forces and margins) and the per-row max rho (T,);
+    specs: the log's vehicle specs by kind (`RunMeta.specs`)."""
+    brake_by, wheel_by = spec_tables(specs, series.kind[series.valid])
     res = audit_pairs(
         series,
         road_map,
@@ -143,7 +143,7 @@ def policy_rho_at(
     config = SffConfig(**dict(params["sff"]))
     lanes = build_lane_table(log.road_map, config.lane_step_m, config.path_lanes)
     brake_by, _ = spec_tables(
-        log.meta.vehicle_specs, series.kind[series.valid], brake=str(params.get("brake", "max"))
+        log.meta.specs, series.kind[series.valid], brake=str(params.get("brake", "max"))
     )
     dec = log.decisions.drop_duplicates("step", keep="last").set_index("step")
     out = np.full(rows.shape[0], np.nan)
@@ -158,7 +158,7 @@ def policy_rho_at(
         brake = np.array([brake_by[int(k)] for k in states.kind])
         if "ego_brake" in params:
             ego_brake_by, _ = spec_tables(
-                log.meta.vehicle_specs, states.kind, brake=str(params["ego_brake"])
+                log.meta.specs, states.kind, brake=str(params["ego_brake"])
             )
             brake[ego_row] = ego_brake_by[int(states.kind[ego_row])]
         accel = float(dec.loc[int(series.steps[row]), "accel_mps2"])

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from sffaudit import __version__
 from sffaudit.audit.result import AuditConfig
+from sffaudit.log.findings import Collision
 from sffaudit.log.reader import RunLog
 from sffaudit.metrics.registry import MetricResult
 from sffaudit.provenance import git_commit, package_versions
@@ -20,14 +21,14 @@ def build_summary(
     config: AuditConfig,
     sff_config: SffConfig,
     metrics: Mapping[str, MetricResult],
-    collisions: list[dict[str, Any]],
+    collisions: Sequence[Collision],
     consistency: Mapping[str, Any],
     timings_s: Mapping[str, float],
 ) -> dict[str, Any]:
     """A JSON-able dict; every number traces back to the log (SHA-256), the configuration and
     the code version."""
     meta = log.meta
-    at_fault = Counter(x for c in collisions for x in c["at_fault"])
+    at_fault = Counter(x for c in collisions for x in c.at_fault)
     planned = int(meta.steps_planned)
     return {
         "identity": {
@@ -62,16 +63,16 @@ def build_summary(
         "metrics": {name: m.to_dict() for name, m in metrics.items()},
         "collisions": [
             {
-                "step": c["step"],
-                "t_s": c["t_s"],
-                "a_id": c["a_id"],
-                "b_id": c["b_id"],
-                "source": c["source"],
-                "geometric_class": c["geometric_class"],
-                "at_fault": c["at_fault"],
-                "basis": c["basis"],
-                "triggers": c.get("triggers", []),
-                "verdict": c["verdict"],
+                "step": c.step,
+                "t_s": c.t_s,
+                "a_id": c.a_id,
+                "b_id": c.b_id,
+                "source": c.source,
+                "geometric_class": c.geometric_class,
+                "at_fault": list(c.at_fault),
+                "basis": c.basis,
+                "triggers": list(c.triggers),
+                "verdict": c.verdict,
             }
             for c in collisions
         ],

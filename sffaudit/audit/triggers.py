@@ -11,41 +11,42 @@ Each detector looks at the log alone and returns derived events of kind "trigger
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 
+from sffaudit.log.findings import AuditEvent
+from sffaudit.log.names import HARD_BRAKE_MPS2
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorFlag, StateSeries
 
 
 def _event(
     step: int, t_s: float, tag: str, actor: int, x: float, y: float, detail: str
-) -> dict[str, Any]:
-    return {
-        "step": int(step),
-        "t_s": float(t_s),
-        "kind": "trigger",
-        "actor": int(actor),
-        "other": -1,
-        "x": float(x),
-        "y": float(y),
-        "detail": detail,
-        "tags": [tag],
-    }
+) -> AuditEvent:
+    return AuditEvent(
+        step=int(step),
+        t_s=float(t_s),
+        kind="trigger",
+        actor=int(actor),
+        x=float(x),
+        y=float(y),
+        detail=detail,
+        tags=(tag,),
+    )
 
 
 def detect_triggers(
     series: StateSeries,
-    events: list[dict[str, Any]],
+    events: Sequence[AuditEvent],
     pairs: pd.DataFrame,
     road_map: RoadMap,
     ego_id: int,
     *,
     near_m: float = 40.0,
-    hard_brake_mps2: float = 4.05,
-) -> list[dict[str, Any]]:
+    hard_brake_mps2: float = HARD_BRAKE_MPS2,
+) -> list[AuditEvent]:
     """Derived trigger events, sorted by step."""
     if ego_id < 0:
         return []
@@ -53,7 +54,7 @@ def detect_triggers(
     if e < 0:
         return []
     row_of_step = {int(s): i for i, s in enumerate(series.steps)}
-    out: list[dict[str, Any]] = []
+    out: list[AuditEvent] = []
 
     def dist(row: int, col: int) -> float:
         return float(
@@ -61,8 +62,8 @@ def detect_triggers(
         )
 
     for ev in events:
-        row = row_of_step.get(int(ev["step"]))
-        col = series.column(int(ev["actor"]))
+        row = row_of_step.get(ev.step)
+        col = series.column(ev.actor)
         if (
             row is None
             or col < 0
@@ -71,19 +72,19 @@ def detect_triggers(
             or not series.valid[row, e]
         ):
             continue
-        if ev["kind"] == "red_light" and dist(row, col) < near_m:
+        if ev.kind == "red_light" and dist(row, col) < near_m:
             out.append(
                 _event(
-                    ev["step"],
-                    ev["t_s"],
+                    ev.step,
+                    ev.t_s,
                     "red_light_runner",
-                    ev["actor"],
-                    ev["x"],
-                    ev["y"],
-                    f"#{ev['actor']} ran a red light {dist(row, col):.1f} m from the ego",
+                    ev.actor,
+                    ev.x,
+                    ev.y,
+                    f"#{ev.actor} ran a red light {dist(row, col):.1f} m from the ego",
                 )
             )
-        elif ev["kind"] == "lane_change" and series.lane[row, col] == series.lane[row, e]:
+        elif ev.kind == "lane_change" and series.lane[row, col] == series.lane[row, e]:
             c, s = np.cos(series.yaw[row, e]), np.sin(series.yaw[row, e])
             ahead = c * (series.x[row, col] - series.x[row, e]) + s * (
                 series.y[row, col] - series.y[row, e]
@@ -93,24 +94,24 @@ def detect_triggers(
                 tag = "forced_lane_change" if forced else "cut_in"
                 out.append(
                     _event(
-                        ev["step"],
-                        ev["t_s"],
+                        ev.step,
+                        ev.t_s,
                         tag,
-                        ev["actor"],
-                        ev["x"],
-                        ev["y"],
-                        f"#{ev['actor']} cut in {ahead:.1f} m ahead of the ego"
+                        ev.actor,
+                        ev.x,
+                        ev.y,
+                        f"#{ev.actor} cut in {ahead:.1f} m ahead of the ego"
                         + (" ignoring the surroundings" if forced else ""),
                     )
                 )
     out.extend(_sudden_braking(series, e, near_m, hard_brake_mps2))
     out.extend(_junction_conflicts(series, pairs, road_map, ego_id, e))
-    return sorted(out, key=lambda d: (d["step"], d["detail"]))
+    return sorted(out, key=lambda d: (d.step, d.detail))
 
 
 def _sudden_braking(
     series: StateSeries, e: int, near_m: float, hard_brake_mps2: float
-) -> list[dict[str, Any]]:
+) -> list[AuditEvent]:
     """Onsets of hard braking by an actor in the ego's corridor ahead; vectorised over (T, N)."""
     c, s = np.cos(series.yaw[:, e : e + 1]), np.sin(series.yaw[:, e : e + 1])
     dx, dy = series.x - series.x[:, e : e + 1], series.y - series.y[:, e : e + 1]
@@ -141,7 +142,7 @@ def _sudden_braking(
 
 def _junction_conflicts(
     series: StateSeries, pairs: pd.DataFrame, road_map: RoadMap, ego_id: int, e: int
-) -> list[dict[str, Any]]:
+) -> list[AuditEvent]:
     """First step of each (other actor, junction) episode where both are on connectors of the
     same junction and their potential is positive."""
     if pairs.empty:

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
-from sffaudit.bench.table import WorkUnit, run_unit
+from sffaudit.bench.units import WorkUnit, run_unit
 
 OnDone = Callable[[dict[str, Any]], None] | None
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from sffaudit.bench.peers import highway_env_steps_per_second, sumo_steps_per_second
+from sffaudit.log.names import POLICIES
 
 
 def machine_description() -> str:
@@ -113,10 +114,10 @@ def run_speed_bench(
 ) -> str:
     """Run every measurement, return (and write to `out_path`) a Markdown table."""
     from sffaudit.audit import AuditConfig, audit
+    from sffaudit.bench.world_cost import world_steps_per_second
     from sffaudit.log import read
     from sffaudit.record import record_run
     from sffaudit.report import write_report
-    from simulator.bench import world_steps_per_second
 
     rows: list[tuple[str, str, str]] = []
 
@@ -171,7 +172,7 @@ def run_speed_bench(
         write_report(result, Path(tmp) / "report", rrd=True)
         add("write report (html, parquet, rrd)", f"{time.perf_counter() - t0:.3f} s")
     echo("measuring policies ...")
-    for policy in ("none", "autopilot", "rss", "sff"):
+    for policy in POLICIES:
         try:
             add(
                 f"policy {policy}: decide()",

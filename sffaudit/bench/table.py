@@ -1,122 +1,25 @@
 """`sffaudit bench table`: the paper's experiment — policies x aggression levels x iterations —
 every run recorded, every log audited, the table aggregated from the audit summaries.
 
-Work units are whole runs (`run_unit`); results come back as small summary dicts while logs stay
-on disk. Paired design: iteration i uses world seed `seed_base + i` for every policy and level.
-Resumable: a unit whose summary is on disk (with the same steps) is not redone; a unit's log and
-summary are written under temporary names and renamed when complete, so an interrupted bench never
-leaves a half-written result that a later run would trust.
+Work units are whole runs (`sffaudit.bench.units`); results come back as small summary dicts
+while logs stay on disk. Paired design: iteration i uses world seed `SEED_BASE + i` for every
+policy and level. Resumable: finished units are not redone.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from sffaudit.bench.backends import run_local, run_ray
+from sffaudit.bench.units import WorkUnit
 from sffaudit.errors import ConfigError
-
-POLICIES = ("none", "autopilot", "rss", "sff")
-LEVELS = ("no", "low", "intermediate", "high")
-SEED_BASE = 1000
-
-
-@dataclass(frozen=True)
-class WorkUnit:
-    """One run of the grid. `policy` may be "sff-predictor" (sff with learned claimed sets)."""
-
-    policy: str
-    level: str
-    iteration: int
-    steps: int
-    runs_dir: str
-    predictor: str | None = None
-
-    @property
-    def seed(self) -> int:
-        return SEED_BASE + self.iteration
-
-    @property
-    def stem(self) -> str:
-        return f"{self.policy}_{self.level}_{self.iteration:03d}"
-
-    @property
-    def summary_path(self) -> Path:
-        return Path(self.runs_dir) / f"{self.stem}.summary.json"
-
-    @property
-    def log_path(self) -> Path:
-        return Path(self.runs_dir) / f"{self.stem}.mcap"
-
-
-def _policy_and_params(unit: WorkUnit) -> tuple[str, dict[str, Any]]:
-    if unit.policy == "sff-predictor":
-        if not unit.predictor:
-            raise ConfigError("the sff-predictor row needs --predictor PATH.")
-        return "sff", {"claimed_sets": "predictor", "predictor_path": unit.predictor}
-    return unit.policy, {}
-
-
-def run_unit(unit: WorkUnit) -> dict[str, Any]:
-    """Record, audit, and summarise one run; returns the row of the runs table.
-
-    Idempotent: returns the stored summary if it is already on disk for the same steps.
-    """
-    from sffaudit.audit import AuditConfig, audit
-    from sffaudit.log import read
-    from sffaudit.record import record_run
-
-    done = _load_done(unit)
-    if done is not None:
-        return done
-    policy, params = _policy_and_params(unit)
-    Path(unit.runs_dir).mkdir(parents=True, exist_ok=True)
-    partial = unit.log_path.with_suffix(".mcap.partial")
-    t0 = time.perf_counter()
-    rec = record_run(
-        partial,
-        policy=policy,
-        aggression=unit.level,
-        seed=unit.seed,
-        steps=unit.steps,
-        force=True,
-        policy_params=params,
-    )
-    os.replace(partial, unit.log_path)
-    t1 = time.perf_counter()
-    result = audit(read(unit.log_path), AuditConfig())
-    t2 = time.perf_counter()
-    row: dict[str, Any] = {
-        **asdict(unit),
-        "seed": unit.seed,
-        "log": unit.log_path.name,
-        "log_sha256": result.summary["identity"]["log_sha256"],
-        "steps_recorded": rec.steps,
-        "record_s": t1 - t0,
-        "audit_s": t2 - t1,
-        **{name: (m.value if m.valid else None) for name, m in result.metrics.items()},
-    }
-    tmp = unit.summary_path.with_suffix(".json.partial")
-    tmp.write_text(json.dumps(row, allow_nan=False, default=str))
-    os.replace(tmp, unit.summary_path)
-    return row
-
-
-def _load_done(unit: WorkUnit) -> dict[str, Any] | None:
-    """The stored row of a finished unit, or None (missing, unreadable, or other steps)."""
-    try:
-        row = json.loads(unit.summary_path.read_text())
-    except (OSError, ValueError):
-        return None
-    if row.get("steps") != unit.steps or not unit.log_path.exists():
-        return None
-    return row
+from sffaudit.log.names import LEVELS, POLICIES
 
 
 def make_units(
@@ -160,12 +63,8 @@ def execute(
 ) -> list[dict[str, Any]]:
     """Run the units on a local process pool or a Ray cluster; rows in the order of `units`."""
     if backend == "local":
-        from sffaudit.bench.backends import run_local
-
         rows = run_local(units, workers=workers, on_done=on_done)
     elif backend == "ray":
-        from sffaudit.bench.backends import run_ray
-
         rows = run_ray(units, address=address, workers=workers, on_done=on_done)
     else:
         raise ConfigError(f"--backend must be 'local' or 'ray', got {backend!r}.")
@@ -184,7 +83,6 @@ def run_table(
     out_dir: Path = Path("reports/bench"),
     predictor: str | None = None,
     predictor_iterations: int | None = None,
-    echo: Callable[[str], None] = print,
 ) -> str:
     """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
     from sffaudit.progress import progress_bar

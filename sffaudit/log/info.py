@@ -63,7 +63,7 @@ def _from_summary(path: Path) -> dict[str, Any] | None:
     if RUN_METADATA not in metadata:
         return None
     where = str(path)
-    meta_dict = reader._json_record(metadata[RUN_METADATA].get("json"), f"{where}: run metadata")
+    meta_dict = reader.json_record(metadata[RUN_METADATA].get("json"), f"{where}: run metadata")
     if not isinstance(meta_dict, dict):
         raise LogFormatError(f"{where}: the 'run' metadata is not a JSON object.")
     try:
@@ -72,7 +72,7 @@ def _from_summary(path: Path) -> dict[str, Any] | None:
         raise LogFormatError(f"{where}: the 'run' metadata lacks fields ({exc}).") from None
     end = None
     if RUN_END_METADATA in metadata:
-        end = reader._json_record(metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
+        end = reader.json_record(metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
     stats = summary.statistics
     channels = {
         ch.topic: {

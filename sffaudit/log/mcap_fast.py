@@ -26,7 +26,8 @@ from typing import IO
 
 import zstandard
 
-MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
+from sffaudit.log.mcap_walk import MAGIC
+
 ZSTD_LEVEL = 3  # zstandard.compress's default, which mcap's Writer uses
 
 _OP_HEADER = 0x01

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from sffaudit.log.roadmap import RoadMap
-from sffaudit.log.types import ActorStates, TrafficLights
+from sffaudit.log.types import ActorStates, TrafficLights, VehicleSpec
 
 
 @dataclass(frozen=True, eq=False)
@@ -20,7 +20,8 @@ class Observation:
     step, t_s [s], dt_s [s]; states: all N actors incl. the ego (row `ego_index`, id 0);
     lights: signal-group states; road_map: the town; route_lanes (R,) int32: the ego's planned
     lane sequence from its current lane to the destination (a left/right neighbour step is a
-    lane change); destination: (lane, s_m); vehicle_specs: {str(kind): VehicleSpec dict}.
+    lane change); destination: (lane, s_m); vehicle_specs: {str(kind): VehicleSpec dict} (the
+    JSON form of the run metadata; `spec(kind)` is the typed view).
     Lane localisation of every actor, (N,) each: lane_s_m arc length on `states.lane` [m],
     lane_offset_m lateral offset from its centre line (left positive) [m], next_connector the
     junction connector the actor takes next (-1 inside a junction / unknown), previous_lane the
@@ -41,3 +42,8 @@ class Observation:
     lane_offset_m: np.ndarray
     next_connector: np.ndarray
     previous_lane: np.ndarray
+
+    def spec(self, kind: int) -> VehicleSpec | None:
+        """The `VehicleSpec` of vehicle kind `kind` (an `ActorKind` or its value), or None."""
+        d = self.vehicle_specs.get(str(int(kind)))
+        return None if d is None else VehicleSpec.from_dict(d)

@@ -134,6 +134,16 @@ class RoadMap:
         bases = np.concatenate([[0.0], np.cumsum(self.lane_length_m + 1.0)])[:-1]
         return self.s + bases[lane_of_vertex]
 
+    @property
+    def s_global(self) -> np.ndarray:
+        """(P,) read-only view of the monotone search table of `pose_at`: each vertex's arc length
+        along its lane plus a per-lane base (the lane lengths before it, 1 m apart), so one
+        `searchsorted` finds the segment of (lane, s) for every lane at once. For kernels that
+        redo `pose_at` (pass `s_global[lane_start[lane]] + s_m` as the search key)."""
+        view = self._s_global.view()
+        view.flags.writeable = False
+        return view
+
     def project(
         self,
         xy: np.ndarray,

@@ -14,11 +14,12 @@ import dataclasses
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from sffaudit.errors import InvalidStateError
+from sffaudit.errors import InvalidStateError, LogFormatError
 
 SCHEMA_VERSION = 1
 
@@ -298,13 +299,27 @@ class VehicleSpec:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> VehicleSpec:
+        """The spec of one `to_dict()` document; `LogFormatError` naming the missing fields."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = [n for n in names if n not in d]
+        if missing:
+            raise LogFormatError(
+                f"a vehicle spec in the run metadata lacks {missing}; re-record or re-import "
+                "the log."
+            )
+        return cls(**{n: d[n] for n in names})
+
 
 @dataclass(frozen=True)
 class RunMeta:
     """The `run` metadata record of a log, as one JSON document.
 
-    `scenario` is the full scenario configuration as a plain dict; `vehicle_specs` is keyed by
-    `ActorKind` value (as str in JSON); `source` says who made the log ("sffaudit-sim", "sumo").
+    `scenario` is the full scenario configuration as a plain dict; `vehicle_specs` is the JSON
+    form, `VehicleSpec.to_dict()` keyed by `ActorKind` value as str (kept as it is on disk, so
+    logs stay byte-identical); read it through `specs` / `spec(kind)`, the typed view. `source`
+    says who made the log ("sffaudit-sim", "sumo").
     """
 
     schema_version: int
@@ -327,3 +342,15 @@ class RunMeta:
     def from_dict(cls, d: Mapping[str, Any]) -> RunMeta:
         names = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: d[k] for k in names if k in d})
+
+    @property
+    def specs(self) -> Mapping[int, VehicleSpec]:
+        """The vehicle specs keyed by `ActorKind` value (an `ActorKind` works as a key), as a
+        read-only mapping; `LogFormatError` if one lacks a field."""
+        return MappingProxyType(
+            {int(k): VehicleSpec.from_dict(v) for k, v in (self.vehicle_specs or {}).items()}
+        )
+
+    def spec(self, kind: ActorKind | int) -> VehicleSpec | None:
+        """The spec of vehicle kind `kind`, or None when the log does not describe that kind."""
+        return self.specs.get(int(kind))

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from sffaudit.log.findings import AuditEvent
 from sffaudit.metrics.registry import REGISTRY, MetricContext
 
 
-def _ego_events(ctx: MetricContext, kind: str) -> list[dict]:
-    return [e for e in ctx.events if e["kind"] == kind and e["actor"] == ctx.ego_id]
+def _ego_events(ctx: MetricContext, kind: str) -> list[AuditEvent]:
+    return [e for e in ctx.events if e.kind == kind and e.actor == ctx.ego_id]
 
 
 @REGISTRY.register("arrivals", "count", "count", "Ego arrivals at its random destinations.")

@@ -7,7 +7,7 @@ instead of returning a made-up number.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,20 +15,22 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.errors import ConfigError
+from sffaudit.log.findings import AuditEvent, Collision
+from sffaudit.log.names import HARD_BRAKE_MPS2
 
 
 @dataclass(frozen=True)
 class MetricContext:
-    """What a metric may look at. steps/pairs as in `AuditResult`; events as dicts; collisions the
+    """What a metric may look at. steps/pairs/events as in `AuditResult`; collisions with their
     blame verdicts; dt_s the log's step [s]; ego_id the ego's actor id (-1 if none)."""
 
     steps: pd.DataFrame
     pairs: pd.DataFrame
-    events: list[dict[str, Any]]
-    collisions: list[dict[str, Any]]
+    events: Sequence[AuditEvent]
+    collisions: Sequence[Collision]
     dt_s: float
     ego_id: int
-    hard_brake_mps2: float = 4.05
+    hard_brake_mps2: float = HARD_BRAKE_MPS2
     extra: Mapping[str, Any] | None = None
 
 

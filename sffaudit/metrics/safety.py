@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from sffaudit.log.findings import Collision
 from sffaudit.metrics.registry import REGISTRY, MetricContext
 
 
-def _ego_collisions(ctx: MetricContext) -> list[dict]:
-    return [c for c in ctx.collisions if ctx.ego_id in (c["a_id"], c["b_id"])]
+def _ego_collisions(ctx: MetricContext) -> list[Collision]:
+    return [c for c in ctx.collisions if c.involves(ctx.ego_id)]
 
 
 @REGISTRY.register(
@@ -26,8 +27,8 @@ def collisions(ctx: MetricContext) -> float:
 )
 def at_fault_collisions(ctx: MetricContext) -> float:
     if ctx.ego_id < 0:
-        return float(sum(1 for c in ctx.collisions if c["at_fault"]))
-    return float(sum(1 for c in _ego_collisions(ctx) if ctx.ego_id in c["at_fault"]))
+        return float(sum(1 for c in ctx.collisions if c.at_fault))
+    return float(sum(1 for c in _ego_collisions(ctx) if ctx.ego_id in c.at_fault))
 
 
 @REGISTRY.register(
@@ -39,7 +40,7 @@ def at_fault_collisions(ctx: MetricContext) -> float:
 def accident_free_steps(ctx: MetricContext) -> tuple[float, bool]:
     if ctx.ego_id < 0:
         return float("nan"), False
-    first = min((c["step"] for c in _ego_collisions(ctx)), default=None)
+    first = min((c.step for c in _ego_collisions(ctx)), default=None)
     steps = ctx.steps["step"].to_numpy()
     if first is None:
         return float(steps.size), True

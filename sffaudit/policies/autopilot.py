@@ -12,7 +12,8 @@ import numpy as np
 from sffaudit.log import ActorKind, Decision
 from sffaudit.policies.base import Observation
 from simulator.config import AggressionLevel, DriverParams
-from simulator.drivers import drive_one, param_vector
+from simulator.drivers import drive_one, drive_params
+from simulator.lanes import LaneGeometry
 from simulator.state import (
     REASON_CURVE,
     REASON_FOLLOW,
@@ -21,9 +22,9 @@ from simulator.state import (
     REASON_TEXT,
     REASON_YELLOW,
     REASON_YIELD,
+    Actors,
     DriverState,
 )
-from simulator.town import LaneGeometry
 
 _SPEC_FIELDS = (
     "wheelbase_m",
@@ -49,7 +50,7 @@ class AutopilotPolicy:
         if self._geometry is None or self._road_map is not obs.road_map:
             self._geometry = LaneGeometry.of(obs.road_map)
             self._road_map = obs.road_map
-        self._params = param_vector(
+        self._params = drive_params(
             self.driver, AggressionLevel.named("no"), obs.dt_s, random_lane_changes=False
         )
         n = obs.states.n
@@ -62,7 +63,8 @@ class AutopilotPolicy:
 
     def _spec_rows(self, obs: Observation) -> np.ndarray:
         """(6, N) wheelbase, max accel, comfort brake, max brake, max steer, speed factor (1) of
-        every actor from its kind; rebuilt only when the kinds or the specs change."""
+        every actor from its kind, the `Actors` rows of the same names; rebuilt only when the
+        kinds or the specs change."""
         kinds_now = obs.states.kind.tobytes()
         if obs.vehicle_specs is not self._specs or kinds_now != self._kinds:
             specs = obs.vehicle_specs
@@ -87,28 +89,27 @@ class AutopilotPolicy:
         flags = self._flags
         np.copyto(flags, st.flags, casting="unsafe")
         f64, i32 = np.float64, np.int32
-        a, steer, reason, row, dist = drive_one(
-            e,
-            self._u,
-            self._params,
-            *self._geometry.packed,
-            st.x,
-            st.y,
-            st.yaw,
-            st.speed,
-            st.length,
-            st.width,
-            self._spec_rows(obs),
+        spec = self._spec_rows(obs)
+        actors = Actors(
+            _c(st.x, f64),
+            _c(st.y, f64),
+            _c(st.yaw, f64),
+            _c(st.speed, f64),
+            _c(st.accel, f64),
+            _c(st.steer, f64),
+            _c(st.length, f64),
+            _c(st.width, f64),
+            *spec,
             _c(st.lane, i32),
             _c(obs.lane_s_m, f64),
             _c(obs.lane_offset_m, f64),
             _c(obs.next_connector, i32),
             _c(obs.previous_lane, i32),
             flags,
+        )
+        a, steer, reason, row, dist = drive_one(
+            e, self._u, self._params, self._geometry.kernel, actors, state.memory,
             obs.lights.state,
-            state.f,
-            state.i,
-            state.b,
         )
         a, steer, reason, row, dist = float(a), float(steer), int(reason), int(row), float(dist)
         actor = int(st.id[row]) if row >= 0 else -1

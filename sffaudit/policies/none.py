@@ -4,8 +4,8 @@ Longitudinal: proportional speed tracking to the current lane's speed limit. Lat
 pursuit of a point on the route's centre line.
 
 The per-step work is scalar, so it runs on Python floats from tables built once per road map
-(`RouteFollower`); the arithmetic is the same, operation for operation, as `RoadMap.pose_at`
-and numpy's on one-element arrays, so the results are bit-identical to the vectorised version.
+(`RouteFollower`); its centre-line point is the same, operation for operation, as
+`RoadMap.pose_at` (tested to the bit).
 """
 
 from __future__ import annotations
@@ -70,17 +70,12 @@ class RouteFollower:
         f = (s_m - self._s[lane][i]) / seg_len
         return x0 + dx * f, y0 + dy * f
 
-    def lookahead_point(self, obs: Observation, lookahead_m: float) -> tuple[float, float]:
-        """Point on the ego's route centre line `lookahead_m` ahead of its arc length [m].
-
-        Lane-change steps of the route (to a left/right neighbour) are skipped: the point stays
-        on the current lane's continuation."""
-        e = obs.ego_index
-        return self._lookahead(obs, int(obs.states.lane[e]), float(obs.lane_s_m[e]), lookahead_m)
-
-    def _lookahead(
+    def lookahead(
         self, obs: Observation, lane: int, s_m: float, lookahead_m: float
     ) -> tuple[float, float]:
+        """Point on the route centre line `lookahead_m` [m] ahead of arc length s_m [m] of
+        `lane`. Lane-change steps of the route (to a left/right neighbour) are skipped: the
+        point stays on the current lane's continuation."""
         s = s_m + lookahead_m
         length = self._length
         if s > length[lane]:
@@ -102,23 +97,7 @@ class RouteFollower:
                 lane = nxt
         return self.point_at(lane, s)
 
-    def steer(self, obs: Observation, gain_s: float = 0.8, min_m: float = 5.0) -> float:
-        """Front-wheel angle [rad] that pursues the route lookahead point (rear-axle geometry)."""
-        e = obs.ego_index
-        st = obs.states
-        spec = obs.vehicle_specs[str(int(st.kind[e]))]
-        return self._steer(
-            obs,
-            e,
-            int(st.lane[e]),
-            float(st.speed[e]),
-            float(spec["wheelbase_m"]),
-            spec["max_steer_rad"],
-            gain_s,
-            min_m,
-        )
-
-    def _steer(
+    def steer(
         self,
         obs: Observation,
         e: int,
@@ -129,9 +108,12 @@ class RouteFollower:
         gain_s: float,
         min_m: float,
     ) -> float:
+        """Front-wheel angle [rad] for row e on `lane` at speed v [m/s] (wheelbase wb [m],
+        limit max_steer [rad]) pursuing the route point gain_s * v + min_m [m] ahead (rear-axle
+        geometry)."""
         st = obs.states
         ld = gain_s * v + min_m
-        tx, ty = self._lookahead(obs, lane, float(obs.lane_s_m[e]), ld)
+        tx, ty = self.lookahead(obs, lane, float(obs.lane_s_m[e]), ld)
         yaw = float(st.yaw[e])
         # numpy's transcendental functions, not math's (they need not agree to the last bit
         # on every machine); the arithmetic between them on Python floats is the same IEEE
@@ -143,16 +125,6 @@ class RouteFollower:
         dist = max(float(_hypot(tx - rx, ty - ry)), 1.0)
         steer = float(_arctan(2.0 * wb * float(_sin(alpha)) / dist))
         return float(min(max(steer, -max_steer), max_steer))
-
-
-def route_lookahead_point(obs: Observation, lookahead_m: float) -> tuple[float, float]:
-    """`RouteFollower.lookahead_point` for a one-off call (builds the tables each time)."""
-    return RouteFollower(obs.road_map).lookahead_point(obs, lookahead_m)
-
-
-def pure_pursuit_steer(obs: Observation, gain_s: float = 0.8, min_m: float = 5.0) -> float:
-    """`RouteFollower.steer` for a one-off call (builds the tables each time)."""
-    return RouteFollower(obs.road_map).steer(obs, gain_s, min_m)
 
 
 class NonePolicy:
@@ -181,12 +153,12 @@ class NonePolicy:
             self._specs, self._limits = obs.vehicle_specs, {}
         lim = self._limits.get(kind)
         if lim is None:
-            spec = obs.vehicle_specs[str(kind)]
+            spec = obs.spec(kind)
             lim = (
-                spec["max_brake_mps2"],
-                spec["max_accel_mps2"],
-                float(spec["wheelbase_m"]),
-                spec["max_steer_rad"],
+                spec.max_brake_mps2,
+                spec.max_accel_mps2,
+                float(spec.wheelbase_m),
+                spec.max_steer_rad,
             )
             self._limits[kind] = lim
         return lim
@@ -201,7 +173,7 @@ class NonePolicy:
         v_lim = follower.speed_limit(lane)
         a = self.speed_gain_per_s * (v_lim - v)
         a = float(min(max(a, -brake), accel))
-        steer = follower._steer(obs, e, lane, v, wheelbase, max_steer, 0.8, 5.0)
+        steer = follower.steer(obs, e, lane, v, wheelbase, max_steer, 0.8, 5.0)
         rationale = self._rationale.get(v_lim)
         if rationale is None:
             rationale = f"none: tracking the speed limit {v_lim:.1f} m/s, ignoring others"

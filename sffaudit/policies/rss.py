@@ -17,15 +17,16 @@ from typing import Any
 import numpy as np
 
 from sffaudit.log import ActorKind, Decision
-from sffaudit.rss.check import (
-    RssChecker,
-    RssResult,
-    binding_rows,
+from sffaudit.rss.check import RssChecker, binding_rows
+from sffaudit.rss.constellation import NOT_RELEVANT, TYPE_NAMES
+from sffaudit.rss.dynamics import (
+    RssDynamics,
+    ego_vehicle_dynamics,
+    other_vehicle_dynamics,
     standing_dynamics_matrix,
 )
-from sffaudit.rss.constellation import NOT_RELEVANT, TYPE_NAMES
-from sffaudit.rss.dynamics import RssDynamics, ego_vehicle_dynamics, other_vehicle_dynamics
 from sffaudit.rss.frames import WorldCache
+from sffaudit.rss.result import RssResult
 from sffaudit.rss.world import build_constellations
 
 COUNTERSTEER_RAD_PER_MPS = 0.05  # steer correction per m/s of lateral drift

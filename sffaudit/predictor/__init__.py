@@ -6,7 +6,7 @@ and `evaluate_recordings(checkpoint, paths)`. `sffaudit.predictor.claims` (claim
 predicted modes; `PredictorClaims` / `predictor_rho_for_accels`, the SFF policy's per-step
 fast path) and `sffaudit.predictor.modes` (the batched numpy rollout core shared with
 `sffaudit.audit.predictor_claims`) need `sffaudit.sff` and are imported on their own, not
-here. `python -m sffaudit.predictor.reproduce OUT_DIR` remakes the shipped `predictor.pt`.
+here. `python -m sffaudit.bench.reproduce_predictor OUT_DIR` remakes the shipped `predictor.pt`.
 """
 
 from sffaudit.predictor.checkpoint import load_checkpoint, save_checkpoint

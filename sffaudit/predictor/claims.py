@@ -25,20 +25,20 @@ from sffaudit.log.types import ActorStates
 from sffaudit.predictor.checkpoint import load_checkpoint
 from sffaudit.predictor.features import KindTable, state_features
 from sffaudit.predictor.model import ClaimPredictor, headings, rollout
-from sffaudit.predictor.modes import infer, mode_slices, own_slice_count, pair_common_slices
-from sffaudit.predictor.raster import (
-    RasterConfig,
-    StaticLayers,
-    build_static_layers,
-    rasterize_states,
+from sffaudit.predictor.modes import (
+    infer,
+    mode_slices,
+    own_slice_count,
+    pair_common_slices,
+    stopped_after_s,
 )
+from sffaudit.predictor.raster import RasterConfig, StaticLayers, build_static_layers
+from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.lanes import LaneTable
 from sffaudit.sff.potential import spacetime_kernel
 from sffaudit.sff.procedure import build_rows, poses
-
-STOPPED_MPS = 0.2
 
 
 def predict_trajectories(
@@ -93,13 +93,10 @@ class ModeClaims:
 
 
 def _stop_time(traj: np.ndarray, speed0: np.ndarray, dt: float) -> np.ndarray:
-    """(R,) time after now [s] from which a rollout (R, H, 3) stays below STOPPED_MPS."""
+    """(R,) time after now [s] from which a rollout (R, H, 3) stays below MOVING_MPS."""
     prev = np.concatenate([np.zeros_like(traj[:, :1, :2]), traj[:, :-1, :2]], axis=1)
     step_speed = np.linalg.norm(traj[:, :, :2] - prev, axis=-1) / dt  # (R, H)
-    moving = np.concatenate([(speed0 > STOPPED_MPS)[:, None], step_speed > STOPPED_MPS], axis=1)
-    h = traj.shape[1]
-    last_moving = np.where(moving.any(1), h - np.argmax(moving[:, ::-1], axis=1), 0)
-    return np.minimum(last_moving, h) * dt
+    return stopped_after_s(speed0, step_speed, dt)
 
 
 def predictor_claims(
@@ -127,7 +124,7 @@ def predictor_claims(
         a=rows_states.accel, length_m=rows_states.length, width_m=rows_states.width,
         lane=rows_states.lane, t0_s=np.full(n * m, float(t0_s)),
         reaction_s=np.zeros(n * m), brake_mps2=kinds.brake_for(rows_states.kind),
-        margin_m=config.margin_m, along_lane=False, lanes=None, blend_m=config.blend_m,
+        margin_m=config.margin_m, along_lane=False, lanes=None,
     )
     # rollout with the current pose first: (R, H + 1, 3)
     now = np.stack([rows_states.x, rows_states.y, rows_states.yaw], axis=-1)[:, None]
@@ -208,7 +205,7 @@ def predictor_rho_for_accels(
         length_m=states.length[e], width_m=states.width[e], lane=states.lane[e],
         t0_s=np.full(c, float(t0_s)), reaction_s=react[e].astype(np.float64),
         brake_mps2=np.asarray(brake_mps2, dtype=np.float64)[e], margin_m=config.margin_m,
-        along_lane=along, lanes=lanes if along else None, blend_m=config.blend_m,
+        along_lane=along, lanes=lanes if along else None,
         paths={i: ego_path for i in range(c)} if (ego_path is not None and along) else None,
     )
     # the others' modes

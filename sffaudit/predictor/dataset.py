@@ -18,17 +18,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from sffaudit.errors import ConfigError, InputFileError
+from sffaudit.log.names import LEVEL_TITLES
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import RunMeta, StateSeries
 from sffaudit.predictor.features import KindTable, state_features
-from sffaudit.predictor.raster import (
-    RasterConfig,
-    build_static_layers,
-    rasterize_series,
-    stop_values,
-)
+from sffaudit.predictor.raster import RasterConfig, build_static_layers, stop_values
+from sffaudit.predictor.raster_states import rasterize_series
 
-AGGRESSION_LEVELS = ("No", "Low", "Intermediate", "High")
+AGGRESSION_LEVELS = LEVEL_TITLES  # the registry's levels as the paper writes them
 RASTER_QUANT = 127.0
 
 

@@ -7,7 +7,7 @@ the row's current state (x, y, yaw, v), exactly like `model.rollout` / `model.he
 same accelerations can be rolled out again from a perturbed state (finite-difference forces).
 Footprint poses at the slice times t_k = k * dt_claim_s >= t0 are linear interpolations of the
 rollout points, held at the last point after the predicted horizon; the row counts as stopped
-from the end of its last moving interval (speed > STOPPED_MPS) or from the horizon's end, the
+from the end of its last moving interval (speed > MOVING_MPS) or from the horizon's end, the
 semantics of `claims.predictor_claims`.
 """
 
@@ -18,13 +18,24 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from sffaudit.log.names import MOVING_MPS
 from sffaudit.predictor.model import ClaimPredictor
 from sffaudit.sff.claims import end_time, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
 
-STOPPED_MPS = 0.2
 HEADING_MIN_STEP_M = 0.05
 INFER_BATCH = 256
+
+
+def stopped_after_s(speed0_mps: np.ndarray, step_speed_mps: np.ndarray, dt_s: float) -> np.ndarray:
+    """(R,) time after now [s] from which a rollout stays stopped: the end of its last interval
+    faster than `MOVING_MPS`, 0 if it never moves. speed0_mps (R,) the speed now; step_speed_mps
+    (R, H) the mean speed of each of the H intervals of `dt_s`."""
+    moving = np.concatenate([(speed0_mps > MOVING_MPS)[:, None], step_speed_mps > MOVING_MPS],
+                            axis=1)
+    h = step_speed_mps.shape[1]
+    last_moving = np.where(moving.any(1), h - np.argmax(moving[:, ::-1], axis=1), 0)
+    return np.minimum(last_moving, h) * dt_s
 
 
 def rollout_np(accel: np.ndarray, speed0: np.ndarray, dt_s: float) -> np.ndarray:
@@ -92,9 +103,7 @@ def mode_slices(
     pyaw = np.concatenate([np.zeros((r, 1)), np.unwrap(dyaw, axis=1)], axis=1)
     # stopped from the end of the last moving interval (or from now if never moving)
     step_speed = np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)) / label_dt_s  # (R, H)
-    moving = np.concatenate([(v > STOPPED_MPS)[:, None], step_speed > STOPPED_MPS], axis=1)
-    last_moving = np.where(moving.any(1), h - np.argmax(moving[:, ::-1], axis=1), 0)
-    stop_t = t0_s + np.minimum(last_moving, h) * label_dt_s
+    stop_t = t0_s + stopped_after_s(v, step_speed, label_dt_s)
     dt = config.dt_claim_s
     k0 = first_slice(t0_s, dt)
     tau = np.clip(((k0[:, None] + np.arange(k_count)[None, :]) * dt - t0_s[:, None])

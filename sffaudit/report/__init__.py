@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
+from sffaudit import atomic
 from sffaudit.errors import InputFileError
-from sffaudit.report import atomic, jsonsafe
+from sffaudit.report import jsonsafe
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -39,8 +40,8 @@ def _events_doc(result: AuditResult) -> dict:
     return {
         "log": result.log.path.name,
         "sha256": result.log.sha256,
-        "events": list(result.events),
-        "collisions": list(result.collisions),
+        "events": [e.to_dict() for e in result.events],
+        "collisions": [c.to_dict() for c in result.collisions],
     }
 
 

@@ -11,13 +11,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sffaudit import atomic
 from sffaudit.errors import ConfigError
-from sffaudit.report import atomic
+from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.report.images import new_figure
 from sffaudit.report.stats import mean_ci95
-
-POLICY_ORDER = ("none", "autopilot", "rss", "sff")
-LEVEL_ORDER = ("no", "low", "intermediate", "high")
 
 # Suk, Kim et al. (NeurIPS 2022 ML4AD), Table 1: means of 50 iterations of 5000 steps.
 PAPER_TABLE1: Mapping[tuple[str, str], Mapping[str, float]] = {
@@ -28,7 +26,7 @@ PAPER_TABLE1: Mapping[tuple[str, str], Mapping[str, float]] = {
         ("intermediate", (0.18, 0.78, 0.26, 1.24), (337, 1436, 2173, 2050)),
         ("high", (0.06, 0.52, 0.44, 1.00), (318, 1332, 2594, 1886)),
     )
-    for p, a, s in zip(POLICY_ORDER, row_a, row_s, strict=True)
+    for p, a, s in zip(POLICIES, row_a, row_s, strict=True)
 }
 
 HEADLINE = ("arrivals", "accident_free_steps")
@@ -67,8 +65,8 @@ def summarize_runs(
         raise ConfigError(f"the runs table lacks the columns {missing}; each run needs them.")
     paper = PAPER_TABLE1 if paper is None else paper
     rows = []
-    policies = _order(df_runs["policy"], POLICY_ORDER)
-    for level in _order(df_runs["level"], LEVEL_ORDER):
+    policies = _order(df_runs["policy"], POLICIES)
+    for level in _order(df_runs["level"], LEVELS):
         for policy in policies:
             g = df_runs[
                 (df_runs["policy"].astype(str) == policy) & (df_runs["level"].astype(str) == level)

@@ -1,5 +1,5 @@
 """Formatting helpers shared by the Markdown and HTML writers: numbers, nested parameters,
-moments and collisions read defensively (log-derived dicts may lack keys)."""
+moments read defensively (their dicts may lack keys) and collision verdicts."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+from sffaudit.log.findings import Collision
 
 NA = "n/a"
 MAX_LIST_ITEMS = 10  # a list value shows at most this many items
@@ -125,16 +127,13 @@ def fault_text(at_fault: Any) -> str:
     return str(at_fault)
 
 
-def first_violator(collision: Mapping[str, Any]) -> str:
-    """Who left the SFF constraint first: the verdict's `first_violator` if it has one, else
-    derived from `violation_a`/`violation_b` (dicts with `first_step`); 'none' if nobody did."""
-    if "first_violator" in collision:
-        return fmt_num(collision["first_violator"])
-    va = collision.get("violation_a") or {}
-    vb = collision.get("violation_b") or {}
-    fa = va.get("first_step") if isinstance(va, Mapping) else None
-    fb = vb.get("first_step") if isinstance(vb, Mapping) else None
-    a, b = collision.get("a_id", "?"), collision.get("b_id", "?")
+def first_violator(collision: Collision) -> str:
+    """Who left the SFF constraint first, from the verdict's `violation_a`/`violation_b`;
+    'none' if nobody did."""
+    va, vb = collision.violation_a, collision.violation_b
+    fa = va.first_step if va is not None else None
+    fb = vb.first_step if vb is not None else None
+    a, b = collision.a_id, collision.b_id
     if fa is None and fb is None:
         return "none"
     if fb is None or (fa is not None and fa < fb):
@@ -144,18 +143,14 @@ def first_violator(collision: Mapping[str, Any]) -> str:
     return f"{a} and {b} (step {fa})"
 
 
-def margin_text(collision: Mapping[str, Any]) -> str:
-    """Violation margins of a verdict: the min margin of each side (`violation_a`/`_b`), or any
-    key containing 'margin'."""
-    parts = []
-    for side, id_key in (("violation_a", "a_id"), ("violation_b", "b_id")):
-        v = collision.get(side)
-        if isinstance(v, Mapping):
-            parts.append(
-                f"{collision.get(id_key, '?')}: min {fmt_num(v.get('min_margin'))}"
-                f" over {fmt_num(v.get('steps', 0))} steps"
-            )
-    for key, value in collision.items():
-        if "margin" in str(key):
-            parts.append(f"{key}: {fmt_num(value)}")
+def margin_text(collision: Collision) -> str:
+    """Violation margins of a verdict: the min margin of each side over the blame window."""
+    parts = [
+        f"{actor}: min {fmt_num(v.min_margin)} over {fmt_num(v.steps)} steps"
+        for actor, v in (
+            (collision.a_id, collision.violation_a),
+            (collision.b_id, collision.violation_b),
+        )
+        if v is not None
+    ]
     return "; ".join(parts) if parts else NA

@@ -70,7 +70,7 @@ def claimed_outlines(
     from sffaudit.audit.sff_replay import spec_tables
 
     sub = states.take(np.asarray(rows, dtype=np.int64))
-    brake_by, wheel_by = spec_tables(meta.vehicle_specs or {}, sub.kind)
+    brake_by, wheel_by = spec_tables(meta.specs, sub.kind)
     kinds = sub.kind.astype(int).tolist()
     claims = claimed_sets(
         sub,

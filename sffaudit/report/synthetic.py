@@ -13,41 +13,17 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.log import SCHEMA_VERSION, ActorFlag, RoadMap, RunMeta, StateSeries
+from sffaudit.log.findings import AuditEvent, Collision, Violation
+from sffaudit.log.synthetic import grid_town
 
 HOSTILE = "<script>alert(1)</script>"
 
 
 def grid_road_map(spacing_m: float = 100.0, lane_offset_m: float = 1.75) -> RoadMap:
-    """Two east-west and two north-south roads, one lane each way (8 straight lanes)."""
-    lo, hi = -60.0, spacing_m + 60.0
-    lanes = []
-    for c in (0.0, spacing_m):
-        lanes.append([[lo, c - lane_offset_m], [hi, c - lane_offset_m]])  # eastbound
-        lanes.append([[hi, c + lane_offset_m], [lo, c + lane_offset_m]])  # westbound
-        lanes.append([[c + lane_offset_m, lo], [c + lane_offset_m, hi]])  # northbound
-        lanes.append([[c - lane_offset_m, hi], [c - lane_offset_m, lo]])  # southbound
-    pts = np.array(lanes, dtype=np.float64)  # (8, 2, 2)
-    # Insert a midpoint so lanes have 3 vertices (exercises multi-segment drawing).
-    pts = np.concatenate([pts[:, :1], pts.mean(axis=1, keepdims=True), pts[:, 1:]], axis=1)
-    n = pts.shape[0]
-    return RoadMap(
-        points=pts.reshape(-1, 2),
-        lane_start=np.arange(0, 3 * n + 1, 3, dtype=np.int64),
-        width_m=np.full(n, 3.5),
-        speed_limit_mps=np.full(n, 13.9),
-        left=np.full(n, -1, dtype=np.int32),
-        right=np.full(n, -1, dtype=np.int32),
-        succ_start=np.zeros(n + 1, dtype=np.int64),
-        succ=np.zeros(0, dtype=np.int32),
-        junction=np.full(n, -1, dtype=np.int32),
-        turn=np.zeros(n, dtype=np.int8),
-        stop_lane=np.zeros(0, dtype=np.int32),
-        stop_s=np.zeros(0),
-        stop_signal=np.zeros(0, dtype=np.int32),
-        signal_junction=np.zeros(0, dtype=np.int32),
-        junction_center=np.zeros((0, 2)),
-        junction_radius_m=np.zeros(0),
-        name="grid",
+    """Two east-west and two north-south roads, one lane each way (8 lanes of 3 vertices, so
+    multi-segment drawing is exercised)."""
+    return grid_town(
+        2, spacing_m, margin_m=60.0, lane_offset_m=lane_offset_m, mid_vertex=True, name="grid"
     )
 
 
@@ -162,35 +138,34 @@ def synthetic_result(
         }
     )
 
-    def event(k: int, kind: str, other: int = -1) -> dict[str, Any]:
-        return {
-            "step": k,
-            "t_s": float(t_s[k]),
-            "kind": kind,
-            "actor": 0,
-            "other": other,
-            "x": float(series.x[k, 0]),
-            "y": float(series.y[k, 0]),
-            "detail": f"detail {hostile_text}",
-            "tags": ["occlusion"],
-        }
+    def event(k: int, kind: str, other: int = -1) -> AuditEvent:
+        return AuditEvent(
+            step=k,
+            t_s=float(t_s[k]),
+            kind=kind,
+            actor=0,
+            other=other,
+            x=float(series.x[k, 0]),
+            y=float(series.y[k, 0]),
+            detail=f"detail {hostile_text}",
+            tags=("occlusion",),
+        )
 
     events = [event(k_red, "red_light"), event(k_coll, "collision", 1), event(k_arr, "arrival")]
     collisions = [
-        {
-            "step": k_coll,
-            "t_s": float(t_s[k_coll]),
-            "row": k_coll,
-            "a_id": 0,
-            "b_id": 1,
-            "geometric_class": "active_front",
-            "violation_a": {"first_step": k_coll - 20, "min_margin": -0.8, "steps": 12},
-            "violation_b": {"first_step": None, "min_margin": 0.1, "steps": 0},
-            "red_light_runners": [],
-            "at_fault": [0],
-            "basis": "sff",
-            "verdict": f"#0 at fault (sff) {hostile_text}",
-        }
+        Collision(
+            row=k_coll,
+            step=k_coll,
+            t_s=float(t_s[k_coll]),
+            a_id=0,
+            b_id=1,
+            geometric_class="active_front",
+            violation_a=Violation(first_step=k_coll - 20, min_margin=-0.8, steps=12),
+            violation_b=Violation(first_step=None, min_margin=0.1, steps=0),
+            at_fault=(0,),
+            basis="sff",
+            verdict=f"#0 at fault (sff) {hostile_text}",
+        )
     ]
 
     def moment(k: int, why: str) -> dict[str, Any]:
@@ -250,7 +225,7 @@ def synthetic_result(
         light_ids=np.zeros(0, dtype=np.int32),
         lights=np.zeros((n_steps, 0), dtype=np.int8),
         decisions=pd.DataFrame(),
-        events=pd.DataFrame(events),
+        events=pd.DataFrame([e.to_dict() for e in events]),
         complete=not truncated,
         interrupted=False,
         recovered_steps=n_steps,

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.report.images import new_figure, png_data_uri
 
 MARKER_COLORS: Mapping[str, str] = {
@@ -36,8 +37,8 @@ class Marker:
 
 
 def collect_markers(
-    events: Iterable[Mapping[str, Any]],
-    collisions: Iterable[Mapping[str, Any]],
+    events: Iterable[AuditEvent],
+    collisions: Iterable[Collision],
     moments: Iterable[Mapping[str, Any]],
     ego_id: int,
     dt_s: float,
@@ -62,12 +63,11 @@ def collect_markers(
         return ego_id < 0 or ego_id in (a, b)
 
     for c in collisions:
-        if involves_ego(c.get("a_id"), c.get("b_id")):
-            add("collision", int(c.get("step", 0)), c.get("t_s"))
+        if involves_ego(c.a_id, c.b_id):
+            add("collision", c.step, c.t_s)
     for e in events:
-        kind = str(e.get("kind", ""))
-        if kind in MARKER_COLORS and involves_ego(e.get("actor"), e.get("other")):
-            add(kind, int(e.get("step", 0)), e.get("t_s"))
+        if e.kind in MARKER_COLORS and involves_ego(e.actor, e.other):
+            add(e.kind, e.step, e.t_s)
     if not any(m.kind == "hard_brake" for m in out):
         for m in moments:
             why = m.get("why", "")

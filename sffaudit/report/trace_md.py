@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
+from sffaudit.log.findings import Collision
 from sffaudit.report.fmt import (
     decision_rows,
     fault_text,
@@ -88,26 +89,22 @@ def moment_lines(index: int, moment: Mapping[str, Any], dt_s: float) -> list[str
     return lines
 
 
-def verdict_rows(collisions: Iterable[Mapping[str, Any]], dt_s: float) -> list[list[str]]:
+def verdict_rows(collisions: Iterable[Collision]) -> list[list[str]]:
     """One row per collision verdict: step, t, pair, class, at fault, first violator, margins,
     verdict text — all escaped."""
-    rows = []
-    for c in collisions:
-        step = int(c.get("step", 0))
-        t_s = c.get("t_s", step * dt_s)
-        rows.append(
-            [
-                str(step),
-                fmt_num(t_s),
-                f"{md_escape(c.get('a_id', '?'))} / {md_escape(c.get('b_id', '?'))}",
-                md_escape(c.get("geometric_class", "n/a")),
-                md_escape(fault_text(c.get("at_fault"))),
-                md_escape(first_violator(c)),
-                md_escape(margin_text(c)),
-                md_escape(c.get("verdict", "")),
-            ]
-        )
-    return rows
+    return [
+        [
+            str(c.step),
+            fmt_num(c.t_s),
+            f"{c.a_id} / {c.b_id}",
+            md_escape(c.geometric_class or "n/a"),
+            md_escape(fault_text(c.at_fault)),
+            md_escape(first_violator(c)),
+            md_escape(margin_text(c)),
+            md_escape(c.verdict),
+        ]
+        for c in collisions
+    ]
 
 
 def render_trace(result: AuditResult) -> str:
@@ -142,7 +139,7 @@ def render_trace(result: AuditResult) -> str:
             "margins",
             "verdict",
         )
-        lines += _table(header, verdict_rows(result.collisions, dt_s))
+        lines += _table(header, verdict_rows(result.collisions))
     else:
         lines.append("No collisions.")
     lines.append("")

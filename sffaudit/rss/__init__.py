@@ -1,11 +1,13 @@
 """RSS (Responsibility-Sensitive Safety) from scratch, with ad-rss-lib's conventions.
 
-Pure functions over numpy arrays: safe distances (`formulas`), constellations built from our
-lane-based world (`constellation`, `world`), the check with per-object reasons and the
-history-dependent proper response (`check`). ad-rss itself is only the test reference.
+Safe distances (`formulas`: numba kernels and their vectorised face), constellations built from
+our lane-based world (`constellation`; `world` with its kernels in `world_kernels` and its
+cached frames in `frames`), the check with per-object reasons and the history-dependent proper
+response (`check`, the per-object kernels in `kernels`, the returned types in `result`), and the
+dynamics parameters (`dynamics`). ad-rss itself is only the test reference.
 """
 
-from sffaudit.rss.check import ProperResponse, RssChecker, RssResult, check, resolve_response
+from sffaudit.rss.check import RssChecker, check, resolve_response
 from sffaudit.rss.constellation import Constellations
 from sffaudit.rss.dynamics import (
     RssDynamics,
@@ -18,6 +20,7 @@ from sffaudit.rss.formulas import (
     safe_longitudinal_distance_opposite_direction,
     safe_longitudinal_distance_same_direction,
 )
+from sffaudit.rss.result import ProperResponse, RssResult
 
 __all__ = [
     "Constellations",

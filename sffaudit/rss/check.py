@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -28,155 +27,20 @@ from numba import njit
 
 from sffaudit.rss import constellation as cs
 from sffaudit.rss import kernels as kn
-from sffaudit.rss.dynamics import RssDynamics
-from sffaudit.rss.formulas import PRECISION_M
-
-# longitudinal responses (ad-rss LongitudinalResponse, ascending severity)
-LON_NONE, LON_BRAKE_MIN_CORRECT, LON_BRAKE_MIN = 0, 1, 2
-# lateral responses
-LAT_NONE, LAT_BRAKE_MIN = 0, 1
-# evaluators (ad-rss RssStateEvaluator)
-EV_NONE, EV_OPP_EGO_CORRECT, EV_OPP, EV_SAME_EGO_FRONT, EV_SAME_OTHER_FRONT, EV_LATERAL = (
-    0,
-    1,
-    2,
-    3,
-    4,
-    5,
+from sffaudit.rss.dynamics import (
+    RssDynamics,
+    dynamics_matrix,
+    dynamics_vector,
 )
-EV_INT_EGO_STOPS, EV_INT_OTHER_STOPS, EV_INT_EGO_FRONT, EV_INT_OTHER_FRONT, EV_INT_OVERLAP = (
-    6,
-    7,
-    8,
-    9,
-    10,
+from sffaudit.rss.result import (
+    LAT_NONE,
+    LON_BRAKE_MIN,
+    LON_BRAKE_MIN_CORRECT,
+    LON_NONE,
+    UNBOUNDED_MPS2,
+    ProperResponse,
+    RssResult,
 )
-# the last safe intersection state (ad-rss IntersectionState)
-INT_NON_PRIO_ABLE_TO_BRAKE, INT_SAFE_LON_DISTANCE, INT_NO_TIME_OVERLAP = 0, 1, 2
-
-UNBOUNDED_MPS2 = -np.inf  # ad-rss reports -1000 m/s^2 for an unbounded minimum
-
-_EVALUATOR_TEXT = {
-    EV_NONE: "not relevant",
-    EV_OPP_EGO_CORRECT: "opposite-direction: ego in correct lane",
-    EV_OPP: "opposite-direction: ego not in correct lane",
-    EV_SAME_EGO_FRONT: "same-direction: ego in front",
-    EV_SAME_OTHER_FRONT: "same-direction: ego behind",
-    EV_INT_EGO_STOPS: "intersection: object has priority, ego must be able to stop",
-    EV_INT_OTHER_STOPS: "intersection: ego has priority, object must be able to stop",
-    EV_INT_EGO_FRONT: "intersection: ego in front",
-    EV_INT_OTHER_FRONT: "intersection: object in front",
-    EV_INT_OVERLAP: "intersection: conflict-area times overlap",
-}
-_LON_RESPONSE_TEXT = ("none", "brake-min-correct", "brake-min")
-
-
-@dataclass(frozen=True)
-class ProperResponse:
-    """The ego's combined proper response (ad-rss ProperResponse / AccelerationRestriction).
-
-    Accelerations are signed [m/s^2] (negative = braking) along / across the ego's lane:
-    longitudinal range [lon_min, lon_max]; lateral ranges per side: the ego's lateral
-    acceleration towards the left (right) must stay <= lat_left_max (lat_right_max); their
-    minima are unbounded (-inf).
-    """
-
-    is_safe: bool
-    dangerous_ids: tuple[int, ...]
-    lon_response: int
-    lat_left_response: int
-    lat_right_response: int
-    lon_min_mps2: float
-    lon_max_mps2: float
-    lat_left_min_mps2: float
-    lat_left_max_mps2: float
-    lat_right_min_mps2: float
-    lat_right_max_mps2: float
-
-
-@dataclass(frozen=True)
-class RssResult:
-    """Per-object verdicts (every array (M,)) plus the ego's proper response and the history
-    to pass to the next check. Distances [m]; np.inf where a side is not evaluated."""
-
-    object_id: np.ndarray
-    type: np.ndarray
-    lon_safe_m: np.ndarray
-    lon_current_m: np.ndarray
-    lon_safe: np.ndarray
-    lon_response: np.ndarray
-    lon_evaluator: np.ndarray
-    lat_left_safe_m: np.ndarray
-    lat_left_current_m: np.ndarray
-    lat_left_safe: np.ndarray
-    lat_left_response: np.ndarray
-    lat_right_safe_m: np.ndarray
-    lat_right_current_m: np.ndarray
-    lat_right_safe: np.ndarray
-    lat_right_response: np.ndarray
-    dangerous: np.ndarray
-    response: ProperResponse
-    history: Mapping[int, Mapping[str, Any]] = field(default_factory=dict)
-
-    @property
-    def n(self) -> int:
-        return int(self.object_id.shape[0])
-
-    @property
-    def lat_safe(self) -> np.ndarray:
-        """(M,) laterally safe on both sides."""
-        return self.lat_left_safe & self.lat_right_safe
-
-    @property
-    def lat_safe_m(self) -> np.ndarray:
-        """(M,) safe lateral distance of the evaluated side [m] (0 when overlapping)."""
-        return np.where(
-            np.isfinite(self.lat_left_safe_m), self.lat_left_safe_m, self.lat_right_safe_m
-        )
-
-    @property
-    def lat_current_m(self) -> np.ndarray:
-        """(M,) current lateral distance of the evaluated side [m]."""
-        return np.where(
-            np.isfinite(self.lat_left_current_m), self.lat_left_current_m, self.lat_right_current_m
-        )
-
-    def lat_safe_m_of(self, i: int) -> float:
-        """`lat_safe_m` of row i alone [m]."""
-        left = float(self.lat_left_safe_m[i])
-        return left if np.isfinite(left) else float(self.lat_right_safe_m[i])
-
-    def lat_current_m_of(self, i: int) -> float:
-        """`lat_current_m` of row i alone [m]."""
-        left = float(self.lat_left_current_m[i])
-        return left if np.isfinite(left) else float(self.lat_right_current_m[i])
-
-    def rule(self, i: int) -> str:
-        """The rule that decided object row i, e.g. 'same-direction: ego behind'."""
-        return _EVALUATOR_TEXT[int(self.lon_evaluator[i])]
-
-    def reason(self, i: int) -> str:
-        """One line: rule, distances and the required response for object row i."""
-        lon = f"lon {self.lon_current_m[i]:.1f} m vs safe {self.lon_safe_m[i]:.1f} m"
-        lat = f"lat {self.lat_current_m[i]:.1f} m vs safe {self.lat_safe_m[i]:.1f} m"
-        verdict = "DANGEROUS" if self.dangerous[i] else "safe"
-        return (
-            f"#{int(self.object_id[i])} {verdict} ({self.rule(i)}): {lon}, {lat}; "
-            f"response {_LON_RESPONSE_TEXT[int(self.lon_response[i])]}"
-        )
-
-
-def dynamics_matrix(dyn: RssDynamics, m: int) -> np.ndarray:
-    """(m, 10) float64 rows of `dyn` in `kernels.DYN_FIELDS` order (fields may be (m,))."""
-    cols = [np.asarray(getattr(dyn, f), dtype=np.float64) for f in kn.DYN_FIELDS]
-    if all(c.ndim == 0 for c in cols):
-        return np.tile(np.array([float(c) for c in cols]), (m, 1))
-    return np.stack([np.broadcast_to(c, (m,)) for c in cols], axis=1)
-
-
-def dynamics_vector(dyn: RssDynamics) -> np.ndarray:
-    """(10,) float64 of scalar dynamics `dyn`."""
-    return np.array([float(getattr(dyn, f)) for f in kn.DYN_FIELDS])
 
 
 def _previous(c: cs.Constellations, history: Mapping[int, Mapping[str, Any]]):
@@ -203,13 +67,14 @@ def verdicts(
     c: cs.Constellations, ego_vec: np.ndarray, other_mat: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """History-independent verdicts of every row: `kernels.verdict_rows` on the columns."""
-    return kn.verdict_rows(
+    rows = kn.VerdictInputs(
         c.type, c.lon_position, c.lon_distance_m, c.lat_position, c.lat_distance_m,
         c.ego_lon_speed_min_mps, c.ego_lon_speed_max_mps, c.ego_lat_speed_min_mps,
         c.ego_lat_speed_max_mps, c.other_lon_speed_min_mps, c.other_lon_speed_max_mps,
         c.other_lat_speed_min_mps, c.other_lat_speed_max_mps, c.ego_in_correct_lane,
-        c.ego_enter_m, c.ego_leave_m, c.other_enter_m, c.other_leave_m, ego_vec, other_mat,
+        c.ego_enter_m, c.ego_leave_m, c.other_enter_m, c.other_leave_m,
     )
+    return kn.verdict_rows(rows, ego_vec, other_mat)
 
 
 def check(
@@ -325,27 +190,6 @@ def resolve_response(
     )
 
 
-def standing_dynamics_matrix(
-    dyn: RssDynamics, speed_mps: np.ndarray, standing_below_mps: float = 0.01
-) -> np.ndarray:
-    """(M, 10) dynamics of M objects: `dyn` with accel max 0 for those standing still (the
-    matrix form of `dynamics.standing_other_dynamics`, without building an RssDynamics)."""
-    m = int(np.shape(speed_mps)[0])
-    try:
-        mat = np.repeat(_dynamics_row(dyn)[None, :], m, axis=0)  # scalar dynamics: cached row
-    except TypeError:  # array fields are unhashable
-        mat = dynamics_matrix(dyn, m)
-    mat[np.abs(speed_mps) < standing_below_mps, kn.ACC] = 0.0
-    return mat
-
-
-@functools.lru_cache(maxsize=8)
-def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
-    """`dynamics_vector(dyn)` of hashable (scalar) dynamics, cached: the RSS policy needs it
-    every step. Callers copy it."""
-    return dynamics_vector(dyn)
-
-
 @njit(cache=True)
 def _first_in_order(dangerous: np.ndarray, cur: np.ndarray, safe: np.ndarray,
                     dist: np.ndarray, object_id: np.ndarray) -> int:
@@ -443,14 +287,3 @@ class RssChecker:
         self._history = res.history
         self._last_time_index = time_index
         return res
-
-
-__all__ = [
-    "PRECISION_M",
-    "ProperResponse",
-    "RssChecker",
-    "RssResult",
-    "binding_rows",
-    "check",
-    "resolve_response",
-]

@@ -6,6 +6,9 @@ relative to the object (`LongitudinalRelativePosition`: ego in front ... ego at 
 ego's lateral position relative to the object (`LateralRelativePosition`: ego at left ... ego at
 right). Lateral coordinates grow to the RIGHT of the ego's driving direction (lanes ordered left to
 right), lateral speeds are positive to the right.
+
+`relative_position` is the one comparison of two ranges along an axis behind every position
+code (the world model's kernels call it per row).
 """
 
 from __future__ import annotations
@@ -15,9 +18,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from sffaudit.errors import InvalidStateError
-from sffaudit.rss.formulas import tol_gt as _gt
+from sffaudit.rss.formulas import EPS_M, gt
 
 NOT_RELEVANT, SAME_DIRECTION, OPPOSITE_DIRECTION = 0, 1, 2
 INTERSECTION_EGO_PRIORITY, INTERSECTION_OBJECT_PRIORITY, INTERSECTION_SAME_PRIORITY = 3, 4, 5
@@ -155,66 +159,29 @@ class Constellations:
         return dataclasses.replace(self, **changes)
 
 
-def relative_longitudinal_position(
-    ego_min_m: np.ndarray, ego_max_m: np.ndarray, obj_min_m: np.ndarray, obj_max_m: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Ego's longitudinal position code and gap [m] from both [min, max] ranges along the ego's
-    driving direction (ad-rss `calcluateRelativeLongitudinalPosition`, comparing with its 1 mm
-    precision). Shapes broadcast."""
-    ego_min_m, ego_max_m = np.asarray(ego_min_m), np.asarray(ego_max_m)
-    obj_min_m, obj_max_m = np.asarray(obj_min_m), np.asarray(obj_max_m)
-    front = _gt(ego_min_m, obj_max_m)
-    back = _gt(obj_min_m, ego_max_m)
-    ov_front = _gt(ego_min_m, obj_min_m) & _gt(ego_max_m, obj_max_m)
-    ov_back = _gt(obj_min_m, ego_min_m) & _gt(obj_max_m, ego_max_m)
-    pos = np.select(
-        [front, back, ov_front, ov_back],
-        [LON_IN_FRONT, LON_AT_BACK, LON_OVERLAP_FRONT, LON_OVERLAP_BACK],
-        LON_OVERLAP,
-    )
-    gap = np.select([front, back], [ego_min_m - obj_max_m, obj_min_m - ego_max_m], 0.0)
-    return pos.astype(np.int8), gap
+@njit(cache=True)
+def relative_position(a_min: float, a_max: float, b_min: float, b_max: float):
+    """Where range [a_min, a_max] lies relative to [b_min, b_max] along one axis, comparing with
+    ad-rss's 1 mm precision (`calculateRelativeLongitudinalPosition` and its lateral and
+    intersection twins): (0 a beyond b, 1 a before b, 2 overlapping beyond, 3 overlapping
+    before, 4 overlapping; the gap [m], 0 when overlapping). With a the ego's range,
+    `LON_CODE[c]` / `LAT_CODE[c]` is the ego's longitudinal position along its driving direction
+    / lateral position in a frame growing to the right; at intersections a is the object's and b
+    the ego's range of distances before the conflict area, and `LON_CODE[c]` the ego's
+    intersection-centric position (the one closer to the entry is "in front")."""
+    if gt(a_min, b_max, EPS_M):
+        return 0, a_min - b_max
+    if gt(b_min, a_max, EPS_M):
+        return 1, b_min - a_max
+    if gt(a_min, b_min, EPS_M) and gt(a_max, b_max, EPS_M):
+        return 2, 0.0
+    if gt(b_min, a_min, EPS_M) and gt(b_max, a_max, EPS_M):
+        return 3, 0.0
+    return 4, 0.0
 
 
-def relative_lateral_position(
-    ego_min_m: np.ndarray, ego_max_m: np.ndarray, obj_min_m: np.ndarray, obj_max_m: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Ego's lateral position code and gap [m] from [min, max] ranges in a frame growing to the
-    right (ad-rss `calcluateRelativeLateralPosition`)."""
-    ego_min_m, ego_max_m = np.asarray(ego_min_m), np.asarray(ego_max_m)
-    obj_min_m, obj_max_m = np.asarray(obj_min_m), np.asarray(obj_max_m)
-    right = _gt(ego_min_m, obj_max_m)
-    left = _gt(obj_min_m, ego_max_m)
-    ov_right = _gt(ego_min_m, obj_min_m) & _gt(ego_max_m, obj_max_m)
-    ov_left = _gt(obj_min_m, ego_min_m) & _gt(obj_max_m, ego_max_m)
-    pos = np.select(
-        [right, left, ov_right, ov_left],
-        [LAT_AT_RIGHT, LAT_AT_LEFT, LAT_OVERLAP_RIGHT, LAT_OVERLAP_LEFT],
-        LAT_OVERLAP,
-    )
-    gap = np.select([right, left], [ego_min_m - obj_max_m, obj_min_m - ego_max_m], 0.0)
-    return pos.astype(np.int8), gap
-
-
-def intersection_relative_position(
-    ego_enter_m: np.ndarray,
-    ego_length_m: np.ndarray,
-    obj_enter_m: np.ndarray,
-    obj_length_m: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Intersection-centric position (ad-rss `calcluateRelativeLongitudinalPositionIntersection`):
-    each vehicle becomes the range [enter, enter + length] of distances before the conflict
-    area entry (a vehicle already inside has a negative enter); the one closer is "in front"."""
-    e_min, e_max = np.asarray(ego_enter_m), np.asarray(ego_enter_m) + ego_length_m
-    o_min, o_max = np.asarray(obj_enter_m), np.asarray(obj_enter_m) + obj_length_m
-    front = _gt(o_min, e_max)
-    back = _gt(e_min, o_max)
-    ov_front = _gt(o_min, e_min) & _gt(o_max, e_max)
-    ov_back = _gt(e_min, o_min) & _gt(e_max, o_max)
-    pos = np.select(
-        [front, back, ov_front, ov_back],
-        [LON_IN_FRONT, LON_AT_BACK, LON_OVERLAP_FRONT, LON_OVERLAP_BACK],
-        LON_OVERLAP,
-    )
-    gap = np.select([front, back], [o_min - e_max, e_min - o_max], 0.0)
-    return pos.astype(np.int8), gap
+# the position code of each `relative_position` outcome
+LON_CODE = np.array([LON_IN_FRONT, LON_AT_BACK, LON_OVERLAP_FRONT, LON_OVERLAP_BACK, LON_OVERLAP],
+                    dtype=np.int8)
+LAT_CODE = np.array([LAT_AT_RIGHT, LAT_AT_LEFT, LAT_OVERLAP_RIGHT, LAT_OVERLAP_LEFT, LAT_OVERLAP],
+                    dtype=np.int8)

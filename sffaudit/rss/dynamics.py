@@ -5,11 +5,16 @@ Our API takes every deceleration as a POSITIVE number [m/s^2]; ad-rss stores the
 (`RssCheck::GetDefaultVehicleDynamics`): response time 1.0 s for the ego; the other vehicles get
 2.0 s (`other_vehicle_dynamics`), and CARLA sets their acceleration to 0 when they stand still
 (`standing_other_dynamics`), so a parked car is not assumed to leap forward.
+
+The numba kernels read dynamics as float64 vectors in `DYN_FIELDS` order, one (10,) vector per
+vehicle (`dynamics_vector`) or an (M, 10) matrix for M objects (`dynamics_matrix`), indexed by
+the column constants `ACC` ... `MIN_LON`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +22,7 @@ import numpy as np
 
 from sffaudit.errors import ConfigError
 
-_FIELDS = (
+DYN_FIELDS = (
     "alpha_lon_accel_max",
     "alpha_lon_brake_max",
     "alpha_lon_brake_min",
@@ -29,6 +34,9 @@ _FIELDS = (
     "max_speed_on_acceleration_mps",
     "min_longitudinal_safety_distance_m",
 )
+# the column of each field in a dynamics vector / matrix
+ACC, BMAX, BMIN, BCOR, LAT_ACC, LAT_BMIN, MU, T_RESP, VMAX, MIN_LON = range(len(DYN_FIELDS))
+STANDING_BELOW_MPS = 0.01  # CARLA's RssCheck: a vehicle slower than this stands still
 
 
 @dataclass(frozen=True)
@@ -61,7 +69,7 @@ class RssDynamics:
     min_longitudinal_safety_distance_m: Any = 0.0
 
     def __post_init__(self) -> None:
-        for name in _FIELDS:
+        for name in DYN_FIELDS:
             v = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all(np.isfinite(v)):
                 raise ConfigError(f"RssDynamics.{name} must be finite; got {getattr(self, name)}.")
@@ -89,13 +97,13 @@ class RssDynamics:
     def take(self, index: Any) -> RssDynamics:
         """Per-object dynamics selected by `index` (fields that are scalars stay scalars)."""
         out = {}
-        for name in _FIELDS:
+        for name in DYN_FIELDS:
             v = getattr(self, name)
             out[name] = np.asarray(v)[index] if np.ndim(v) else v
         return RssDynamics(**out)
 
     def to_dict(self) -> dict[str, float]:
-        return {name: float(np.asarray(getattr(self, name)).mean()) for name in _FIELDS}
+        return {name: float(np.asarray(getattr(self, name)).mean()) for name in DYN_FIELDS}
 
 
 def ego_vehicle_dynamics() -> RssDynamics:
@@ -109,10 +117,44 @@ def other_vehicle_dynamics() -> RssDynamics:
 
 
 def standing_other_dynamics(
-    dyn: RssDynamics, speed_mps: np.ndarray, standing_below_mps: float = 0.01
+    dyn: RssDynamics, speed_mps: np.ndarray, standing_below_mps: float = STANDING_BELOW_MPS
 ) -> RssDynamics:
     """Per-object copy of `dyn` with alpha_lon_accel_max = 0 where the object stands still
     (CARLA's RssCheck does this for standing vehicles). speed_mps: (M,) [m/s]."""
     speed_mps = np.asarray(speed_mps, dtype=np.float64)
     accel = np.where(np.abs(speed_mps) < standing_below_mps, 0.0, dyn.alpha_lon_accel_max)
     return dyn.replace(alpha_lon_accel_max=accel)
+
+
+def dynamics_vector(dyn: RssDynamics) -> np.ndarray:
+    """(10,) float64 of scalar dynamics `dyn` in `DYN_FIELDS` order."""
+    return np.array([float(getattr(dyn, f)) for f in DYN_FIELDS])
+
+
+def dynamics_matrix(dyn: RssDynamics, m: int) -> np.ndarray:
+    """(m, 10) float64 rows of `dyn` in `DYN_FIELDS` order (fields may be (m,))."""
+    cols = [np.asarray(getattr(dyn, f), dtype=np.float64) for f in DYN_FIELDS]
+    if all(c.ndim == 0 for c in cols):
+        return np.tile(np.array([float(c) for c in cols]), (m, 1))
+    return np.stack([np.broadcast_to(c, (m,)) for c in cols], axis=1)
+
+
+def standing_dynamics_matrix(
+    dyn: RssDynamics, speed_mps: np.ndarray, standing_below_mps: float = STANDING_BELOW_MPS
+) -> np.ndarray:
+    """(M, 10) dynamics of M objects: `dyn` with accel max 0 for those standing still (the
+    matrix form of `standing_other_dynamics`, without building an RssDynamics)."""
+    m = int(np.shape(speed_mps)[0])
+    try:
+        mat = np.repeat(_dynamics_row(dyn)[None, :], m, axis=0)  # scalar dynamics: cached row
+    except TypeError:  # array fields are unhashable
+        mat = dynamics_matrix(dyn, m)
+    mat[np.abs(speed_mps) < standing_below_mps, ACC] = 0.0
+    return mat
+
+
+@functools.lru_cache(maxsize=8)
+def _dynamics_row(dyn: RssDynamics) -> np.ndarray:
+    """`dynamics_vector(dyn)` of hashable (scalar) dynamics, cached: the RSS policy needs it
+    every step. Callers copy it."""
+    return dynamics_vector(dyn)

@@ -5,7 +5,8 @@
   polyline of up to `horizon_m`; it changes only when the ego's lane or route does, so a run of
   steps shares one frame;
 - a **path**: an object's own lane followed by straightest successors for `path_m`;
-- the **crossings** of a frame with a path: every (s on frame, s on path) where they cross.
+- the **crossings** of a frame with a path: every (s on frame, s on path) where they cross;
+- the **projection** of points onto a polyline (`project`): arc length, offset and heading.
 
 `WorldCache` is an explicit object (held by a policy for a run, or built by the replay for one
 log), never module state. Polylines are float64 (K, 2) with per-segment arrays for the kernels.
@@ -81,6 +82,78 @@ def _segment_blocks(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
             r2 = max(r2, (points[q, 0] - cx) ** 2 + (points[q, 1] - cy) ** 2)
         bx[b], by[b], br[b] = cx, cy, math.sqrt(r2)
     return bx, by, br
+
+
+@njit(cache=True)
+def _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi):
+    """Squared distance of (xi, yi) to segment j and its parameter f (the first and last
+    segments extend as straight lines)."""
+    rx, ry = xi - pl_ax[j], yi - pl_ay[j]
+    f = (rx * pl_dx[j] + ry * pl_dy[j]) / (pl_len[j] * pl_len[j])
+    if f < 0.0 and j > 0:
+        f = 0.0
+    if f > 1.0 and j < m - 1:
+        f = 1.0
+    ex, ey = rx - f * pl_dx[j], ry - f * pl_dy[j]
+    return ex * ex + ey * ey, f
+
+
+@njit(cache=True)
+def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, bl_x, bl_y, bl_r, block, x, y):
+    """Arc length s, left-positive offset d [m] and heading [rad] of each point on a polyline
+    whose first and last segments extend as straight lines.
+
+    The nearest segment (the first one on ties) is found as by the plain scan over all
+    segments in order, but blocks of `block` inner segments whose disc
+    (bl_x, bl_y, bl_r) is farther than an upper bound of the nearest distance are skipped:
+    the bound comes first from the end segments and the block with the nearest disc. A
+    skipped segment is farther than the nearest one, so the result is the scan's, bit for
+    bit."""
+    n, m, nb = x.shape[0], pl_ax.shape[0], bl_x.shape[0]
+    s, d, h = np.empty(n), np.empty(n), np.empty(n)
+    lb2 = np.empty(nb)
+    for i in range(n):
+        xi, yi = x[i], y[i]
+        ub, _ = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, 0, m, xi, yi)
+        if m > 1:
+            ub = min(ub, _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, m - 1, m, xi, yi)[0])
+        near_b, near_lb = -1, np.inf
+        for b in range(nb):
+            lb = math.hypot(xi - bl_x[b], yi - bl_y[b]) - bl_r[b] - 1e-6
+            lb2[b] = lb * lb if lb > 0.0 else 0.0
+            if lb < near_lb:
+                near_b, near_lb = b, lb
+        if near_b >= 0:
+            lo = 1 + near_b * block
+            for j in range(lo, min(lo + block, m - 1)):
+                ub = min(ub, _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi)[0])
+        best, bf = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, 0, m, xi, yi)
+        bj = 0
+        for b in range(nb):
+            if lb2[b] > ub:
+                continue
+            lo = 1 + b * block
+            for j in range(lo, min(lo + block, m - 1)):
+                d2, f = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, j, m, xi, yi)
+                if d2 < best:
+                    best, bj, bf = d2, j, f
+        if m > 1:
+            d2, f = _seg_d2(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, m - 1, m, xi, yi)
+            if d2 < best:
+                best, bj, bf = d2, m - 1, f
+        rx, ry = xi - pl_ax[bj], yi - pl_ay[bj]
+        s[i] = pl_s0[bj] + bf * pl_len[bj]
+        d[i] = (pl_dx[bj] * ry - pl_dy[bj] * rx) / pl_len[bj]
+        h[i] = pl_h[bj]
+    return s, d, h
+
+
+def project(line: Polyline, x: np.ndarray, y: np.ndarray):
+    """(s, d, heading) of points (M,) on `line` (see `_project`)."""
+    return _project(line.ax, line.ay, line.dx, line.dy, line.length, line.s0, line.heading,
+                    line.block_x, line.block_y, line.block_r, BLOCK_SEGMENTS,
+                    np.ascontiguousarray(x, dtype=np.float64),
+                    np.ascontiguousarray(y, dtype=np.float64))
 
 
 def straightest_successor(road_map: RoadMap, lane: int) -> int:

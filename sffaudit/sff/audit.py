@@ -1,9 +1,8 @@
 """Batched-over-steps potentials and forces for the offline audit.
 
-`audit_pairs` runs the numba kernels (`nb_kernels`: row frames, per-step broad phase, exact
+`audit_pairs` runs the numba kernels (`sff.kernels`: row frames, per-step broad phase, exact
 pass with poses only for each pair's own slices, smooth slice selection) and torch autograd on
-the smooth potential for the pair-steps with rho > 0; `audit_pairs_reference` runs the numpy
-references of the same steps and is what tests/sff/test_fast_equivalence.py compares against.
+the smooth potential for the pair-steps with rho > 0.
 """
 
 from __future__ import annotations
@@ -20,13 +19,13 @@ from sffaudit.log.types import StateSeries
 from sffaudit.sff.claims import check_procedure_inputs, end_time, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.constraint import constraint_margin, procedure_control
+from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.pairs import broad_phase
+from sffaudit.sff.kernels.potential import pair_rho
 from sffaudit.sff.lanes import LaneTable, as_lane_table
-from sffaudit.sff.nb_kernels import broad_phase, lane_args, pair_rho
-from sffaudit.sff.potential import spacetime_kernel_reference
-from sffaudit.sff.procedure import ProcedureRows, build_rows, poses
+from sffaudit.sff.procedure import ProcedureRows, build_rows
 from sffaudit.sff.smooth import smooth_grads
 
-_STEP_CHUNK = 256
 _FORCE_CHUNK = 4096
 
 
@@ -66,23 +65,13 @@ def audit_pairs(
     forces and constraint margins for the pair-steps with rho > 0. Reaction time
     config.reaction_s for everyone; the log's accel/steer are each actor's control u."""
     return _audit(series, road_map, config, brake_mps2_by_kind, wheelbase_by_kind, steps,
-                  with_force, fast=True)
-
-
-def audit_pairs_reference(
-    series: StateSeries, road_map: RoadMap | LaneTable | None, config: SffConfig, *,
-    brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
-    steps: slice | None = None, with_force: bool = True,
-) -> AuditPairs:
-    """`audit_pairs` on the numpy reference kernels (slow; for equivalence tests)."""
-    return _audit(series, road_map, config, brake_mps2_by_kind, wheelbase_by_kind, steps,
-                  with_force, fast=False)
+                  with_force)
 
 
 def _audit(
     series: StateSeries, road_map: RoadMap | LaneTable | None, config: SffConfig,
     brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
-    steps: slice | None, with_force: bool, fast: bool,
+    steps: slice | None, with_force: bool,
 ) -> AuditPairs:
     if config.mode != "spacetime":
         raise ConfigError("audit_pairs supports SffConfig.mode='spacetime' only.")
@@ -105,16 +94,12 @@ def _audit(
         length_m=col_of("length"), width_m=col_of("width"), lane=series.lane[step_row, col],
         t0_s=series.t_s[step_row].astype(np.float64), reaction_s=react, brake_mps2=brake,
         margin_m=config.margin_m, along_lane=config.procedure == "brake-along-lane",
-        lanes=lanes, blend_m=config.blend_m, fast=fast,
+        lanes=lanes,
     )
     grid = np.full(valid.shape, -1, dtype=np.int64)
     grid[tt, nn] = np.arange(tt.shape[0])
-    if fast:
-        ra, rb = broad_phase(grid, rows.x, rows.y, rows.reach_m, config.prune_radius_m**2)
-        rho, _ = _exact(rows, lanes, config, ra, rb)
-    else:
-        ra, rb = _broad_phase_reference(rows, grid, config)
-        rho, _ = _exact_reference(rows, lanes, config, ra, rb)
+    ra, rb = broad_phase(grid, rows.x, rows.y, rows.reach_m, config.prune_radius_m**2)
+    rho, _ = _exact(rows, lanes, config, ra, rb)
     hit = rho > 0
     ra, rb, rho = ra[hit], rb[hit], rho[hit]
     ga = np.full((ra.shape[0], 4), np.nan)
@@ -129,7 +114,7 @@ def _audit(
         try:
             for lo in range(0, ra.shape[0], _FORCE_CHUNK):
                 sl = slice(lo, lo + _FORCE_CHUNK)
-                _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl], fast=fast)
+                _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl])
         finally:
             torch.set_num_threads(threads)
         control = np.stack([col_of("accel"), col_of("steer")], 1)
@@ -164,51 +149,4 @@ def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: 
     k0 = first_slice(rows.t0_s[ra], dt)
     end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config)
     count = n_slices(end, k0, dt)
-    return pair_rho(*rows.kernel_rows, *lane_args(lanes), ra, rb, k0, count, config.blend_m, dt)
-
-
-def _broad_phase_reference(rows: ProcedureRows, grid: np.ndarray, config: SffConfig
-                           ) -> tuple[np.ndarray, np.ndarray]:
-    """Row pairs (same step, i < j) within the prune radius whose reach discs overlap
-    (numpy reference of `nb_kernels.broad_phase`)."""
-    n = grid.shape[1]
-    iu, ju = np.triu_indices(n, 1)
-    out_a, out_b = [], []
-    for lo in range(0, grid.shape[0], _STEP_CHUNK):
-        g = grid[lo : lo + _STEP_CHUNK]
-        a, b = g[:, iu], g[:, ju]
-        ok = (a >= 0) & (b >= 0)
-        a, b = a[ok], b[ok]
-        dx, dy = rows.x[a] - rows.x[b], rows.y[a] - rows.y[b]
-        d2 = dx * dx + dy * dy
-        reach = rows.reach_m[a] + rows.reach_m[b]
-        keep = (d2 < reach * reach) & (d2 <= config.prune_radius_m**2)
-        out_a.append(a[keep])
-        out_b.append(b[keep])
-    if not out_a:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    return np.concatenate(out_a), np.concatenate(out_b)
-
-
-def _exact_reference(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig,
-                     ra: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """numpy reference of `_exact`: poses of every used row on the full slice grid."""
-    if ra.shape[0] == 0:
-        return np.zeros(0), np.zeros(0, dtype=np.int64)
-    dt = config.dt_claim_s
-    k0 = first_slice(rows.t0_s[ra], dt)
-    end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config)
-    n_common = n_slices(end, k0, dt)
-    uniq, inv = np.unique(np.concatenate([ra, rb]), return_inverse=True)
-    ia, ib = inv[: ra.shape[0]], inv[ra.shape[0] :]
-    k_count = int(max(n_common.max(), 1))
-    need = np.zeros(uniq.shape[0], dtype=np.int64)
-    np.maximum.at(need, ia, n_common)
-    np.maximum.at(need, ib, n_common)
-    t0 = rows.t0_s[uniq]
-    kk = first_slice(t0, dt)[:, None] + np.arange(k_count)[None, :]
-    tau = kk * dt - t0[:, None]
-    cx, cy, cyaw = poses(rows, lanes, config.blend_m, tau, sel=uniq)
-    return spacetime_kernel_reference(
-        cx, cy, cyaw, rows.half_len[uniq], rows.half_wid[uniq], ia, ib, n_common, dt
-    )
+    return pair_rho(rows.kernel_rows, lane_args(lanes), ra, rb, k0, count, config.blend_m, dt)

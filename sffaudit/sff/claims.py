@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,10 +15,21 @@ from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorStates
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.lanes import LaneTable, as_lane_table
-from sffaudit.sff.overlap import rect_corners
 from sffaudit.sff.procedure import ProcedureRows, build_rows, poses
 
 _EPS_T = 1e-9  # slack [s] when comparing slice times with stop times
+
+
+def rect_corners(cx: np.ndarray, cy: np.ndarray, yaw: np.ndarray, hl: np.ndarray, hw: np.ndarray
+                 ) -> np.ndarray:
+    """(..., 4, 2) CCW corners of boxes centred at (cx, cy) [m] with heading yaw [rad] and
+    half sizes hl, hw [m]."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    lx = np.stack([hl, -hl, -hl, hl], axis=-1) * np.ones_like(cx)[..., None]
+    ly = np.stack([hw, hw, -hw, -hw], axis=-1) * np.ones_like(cx)[..., None]
+    x = cx[..., None] + c[..., None] * lx - s[..., None] * ly
+    y = cy[..., None] + s[..., None] * lx + c[..., None] * ly
+    return np.stack([x, y], axis=-1)
 
 
 def first_slice(t0_s: Any, dt_claim_s: float) -> Any:
@@ -126,7 +136,7 @@ def procedure_rows(
         length_m=states.length, width_m=states.width, lane=states.lane,
         t0_s=np.full(n, float(t0_s)), reaction_s=react, brake_mps2=brake,
         margin_m=config.margin_m, along_lane=config.procedure == "brake-along-lane",
-        lanes=lanes, blend_m=config.blend_m, paths=paths,
+        lanes=lanes, paths=paths,
     )
     return rows, lanes
 
@@ -174,7 +184,3 @@ def claimed_sets(
         lanes=lanes,
     )
 
-
-def horizon_slices(config: SffConfig) -> int:
-    """Upper bound on the number of slices of any claim."""
-    return int(math.floor(config.max_horizon_s / config.dt_claim_s)) + 2

@@ -3,7 +3,7 @@
 spacetime: rho = sum over the pair's common slices k of area(A_k cap B_k) * dt_claim_s [m^2 s].
 The slices run from the first grid time at or after "now" until both actors have stopped plus
 the tail (capped by max_horizon_s). Candidates go through a per-slice bounding-circle test and
-only survivors are clipped (`overlap.rect_overlap_area`).
+only survivors are clipped (`kernels.geometry.rect_area`).
 spatial: rho = area(union_k A_k cap union_k B_k) [m^2] (shapely; the seed paper's version).
 """
 
@@ -14,8 +14,7 @@ import shapely
 
 from sffaudit.sff.claims import Claims, end_time, n_slices
 from sffaudit.sff.config import SffConfig
-from sffaudit.sff.nb_kernels import grid_rho
-from sffaudit.sff.overlap import rect_overlap_area
+from sffaudit.sff.kernels.potential import PoseGrid, grid_rho
 
 
 def candidate_pairs(claims: Claims, config: SffConfig) -> np.ndarray:
@@ -50,44 +49,13 @@ def spacetime_kernel(
     cx, cy, cyaw: (R, K) footprint poses of R rows on a shared slice grid; hl, hw (R,) half
     sizes [m]; ia, ib (P,) row indices; n_common (P,) slices in common. Returns rho (P,)
     [m^2 s] and the slice index of the largest overlap per pair (-1 if none). numba kernel
-    (`nb_kernels.grid_rho`); `spacetime_kernel_reference` is the numpy version it equals.
+    (`kernels.potential.grid_rho`).
     """
     if ia.shape[0] == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
     f64 = [np.ascontiguousarray(q, dtype=np.float64) for q in (cx, cy, cyaw, hl, hw)]
-    return grid_rho(*f64, np.asarray(ia, np.int64), np.asarray(ib, np.int64),
+    return grid_rho(PoseGrid(*f64), np.asarray(ia, np.int64), np.asarray(ib, np.int64),
                     np.asarray(n_common, np.int64), float(dt_claim_s))
-
-
-def spacetime_kernel_reference(
-    cx: np.ndarray, cy: np.ndarray, cyaw: np.ndarray, hl: np.ndarray, hw: np.ndarray,
-    ia: np.ndarray, ib: np.ndarray, n_common: np.ndarray, dt_claim_s: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """numpy reference of `spacetime_kernel` (same arguments and results)."""
-    p = ia.shape[0]
-    if p == 0:
-        return np.zeros(0), np.zeros(0, dtype=np.int64)
-    k = cx.shape[1]
-    rad = np.hypot(hl, hw)
-    live = np.arange(k)[None, :] < n_common[:, None]
-    pp, kk = np.nonzero(live)
-    # canonical order (lower row clipped by higher row) makes rho exactly symmetric
-    ra, rb = np.minimum(ia, ib)[pp], np.maximum(ia, ib)[pp]
-    dx = cx[ra, kk] - cx[rb, kk]
-    dy = cy[ra, kk] - cy[rb, kk]
-    near = dx * dx + dy * dy < (rad[ra] + rad[rb]) ** 2
-    pp, kk, ra, rb = pp[near], kk[near], ra[near], rb[near]
-    area = rect_overlap_area(
-        cx[ra, kk], cy[ra, kk], cyaw[ra, kk], hl[ra], hw[ra],
-        cx[rb, kk], cy[rb, kk], cyaw[rb, kk], hl[rb], hw[rb],
-    )
-    rho = np.bincount(pp, weights=area, minlength=p) * dt_claim_s
-    worst = np.full(p, -1, dtype=np.int64)
-    hit = area > 0
-    if np.any(hit):
-        order = np.argsort(area[hit], kind="stable")
-        worst[pp[hit][order]] = kk[hit][order]
-    return rho, worst
 
 
 def potential(claims: Claims, pairs: np.ndarray, config: SffConfig | None = None) -> np.ndarray:

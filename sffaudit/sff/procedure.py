@@ -27,8 +27,8 @@ import numpy as np
 
 from sffaudit.sff import profile
 from sffaudit.sff._xp import ns, take_along, wrap_angle
+from sffaudit.sff.kernels.claims import RowArrays, RowInputs, lane_args, row_args, rows_core
 from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
-from sffaudit.sff.nb_kernels import lane_args, row_args, rows_core
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,8 +72,9 @@ class ProcedureRows:
         return np.hypot(self.half_len, self.half_wid)
 
     @cached_property
-    def kernel_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(row matrix (M, 14), path_lanes, path_off) for the numba kernels, built once."""
+    def kernel_rows(self) -> RowArrays:
+        """`RowArrays` (row matrix (M, 14), path_lanes, path_off) for the numba kernels, built
+        once."""
         return row_args(self)
 
 
@@ -81,20 +82,16 @@ def build_rows(
     *, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, a: np.ndarray,
     length_m: np.ndarray, width_m: np.ndarray, lane: np.ndarray, t0_s: np.ndarray,
     reaction_s: np.ndarray, brake_mps2: np.ndarray, margin_m: float, along_lane: bool,
-    lanes: LaneTable | None, blend_m: float, paths: Mapping[int, np.ndarray] | None = None,
-    fast: bool = True,
+    lanes: LaneTable | None, paths: Mapping[int, np.ndarray] | None = None,
 ) -> ProcedureRows:
-    """Frames and profiles for M rows; `paths` maps a row index to a lane sequence. fast: the
-    numba core (`nb_kernels.rows_core`); False runs the numpy reference it must equal."""
+    """Frames and profiles for M rows (`kernels.claims.rows_core`); `paths` maps a row index
+    to a lane sequence."""
     m = x.shape[0]
     v = np.maximum(v, 0.0)
     lane = np.asarray(lane, dtype=np.int64).copy()
     along = np.zeros(m, dtype=bool)
     n_path = 1 if lanes is None else lanes.chain.shape[1]
     path_lanes = np.full((m, n_path), -1, dtype=np.int64)
-    s0 = np.zeros(m)
-    d0 = np.zeros(m)
-    e0 = np.zeros(m)
     if along_lane and lanes is not None and m:
         bad = (lane < 0) | (lane >= lanes.n_lanes)
         if np.any(bad):
@@ -110,40 +107,19 @@ def build_rows(
         lane = np.zeros(m, dtype=np.int64)
     half_len = 0.5 * length_m + margin_m
     half_wid = 0.5 * width_m + margin_m
-    if fast:
-        lt = lane_args(lanes)
-        t_tab = lanes.T if lanes is not None else lt[3]
-        lens = lanes.length_m if lanes is not None else np.ones(1)
-        n_iter = lanes.max_bisect_iters if lanes is not None else 1
-        s0, d0, e0, path_off, stop_elapsed, reach = rows_core(
-            *(np.ascontiguousarray(q, dtype=np.float64) for q in (x, y, yaw, v, a)), lane, along,
-            path_lanes, *(np.ascontiguousarray(q, dtype=np.float64) for q in (
-                reaction_s, brake_mps2, half_len, half_wid)),
-            lt[0], lt[1], lt[2], lt[3], t_tab, lt[4], lt[5], lens, n_iter, lanes is not None,
-        )
-        return ProcedureRows(
-            x=x, y=y, yaw=yaw, v=v, a=a, reaction_s=reaction_s, brake_mps2=brake_mps2,
-            half_len=half_len, half_wid=half_wid, t0_s=t0_s, along=along, lane=lane,
-            path_lanes=path_lanes, path_off=path_off, s0=s0, d0=d0, e0=e0,
-            stop_t_s=t0_s + stop_elapsed, reach_m=reach,
-        )
-    if np.any(along):
-        s0, d0, h0 = to_frame(lanes, None, lane, x, y)
-        e0 = wrap_angle(np, yaw - h0)
-        s0, d0, e0 = (np.where(along, q, 0.0) for q in (s0, d0, e0))
-    if lanes is not None:
-        lens = np.where(path_lanes >= 0, lanes.length_m[np.maximum(path_lanes, 0)], np.inf)
-    else:
-        lens = np.full(path_lanes.shape, np.inf)
-    path_off = np.concatenate([np.zeros((m, 1)), np.cumsum(lens, axis=1)], axis=1)
-    stop_elapsed = profile.stop_time(v, a, reaction_s, brake_mps2)
-    sigma_stop = profile.distance(v, a, reaction_s, brake_mps2, stop_elapsed)
-    reach = sigma_stop + 2.0 * np.abs(d0) + np.hypot(half_len, half_wid)
+    f64 = [np.ascontiguousarray(q, dtype=np.float64) for q in (x, y, yaw, v, a)]
+    react, brake, hl, hw = (
+        np.ascontiguousarray(q, dtype=np.float64)
+        for q in (reaction_s, brake_mps2, half_len, half_wid)
+    )
+    fr = rows_core(
+        RowInputs(*f64, lane, along, path_lanes, react, brake, hl, hw), lane_args(lanes)
+    )
     return ProcedureRows(
         x=x, y=y, yaw=yaw, v=v, a=a, reaction_s=reaction_s, brake_mps2=brake_mps2,
         half_len=half_len, half_wid=half_wid, t0_s=t0_s, along=along, lane=lane,
-        path_lanes=path_lanes, path_off=path_off, s0=s0, d0=d0, e0=e0,
-        stop_t_s=t0_s + stop_elapsed, reach_m=reach,
+        path_lanes=path_lanes, path_off=fr.path_off, s0=fr.s0, d0=fr.d0, e0=fr.e0,
+        stop_t_s=t0_s + fr.stop_s, reach_m=fr.reach_m,
     )
 
 

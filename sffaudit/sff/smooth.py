@@ -16,7 +16,7 @@ time (hence in v) too; the exact potential has no such ramp slice. Gradients com
 autograd through the whole claim construction (frame inverse, closed-form profile, lane frame);
 the soft step S is one autograd node with its closed-form derivative (`_SoftStep`). The
 (pair, slice) cells that contribute are picked without gradients by a numba kernel
-(`nb_kernels.smooth_hits`; `fast=False` uses the numpy reference).
+(`kernels.potential.smooth_hits`).
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ import torch
 from sffaudit.sff import profile
 from sffaudit.sff.claims import first_slice
 from sffaudit.sff.config import SffConfig
+from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.potential import smooth_hits
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.nb_kernels import lane_args, smooth_hits
-from sffaudit.sff.overlap import rect_overlap_area
 from sffaudit.sff.procedure import ProcedureRows, lane_frame, poses
 
 
@@ -58,19 +58,14 @@ def _soft_step(z: torch.Tensor, eps: float) -> torch.Tensor:
     return _SoftStep.apply(z, eps)
 
 
-def _soft_step_reference(z: torch.Tensor, eps: float) -> torch.Tensor:
-    """`_soft_step` by plain autograd (for tests)."""
-    t = torch.clamp(z / eps + 0.5, 0.0, 1.0)
-    return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
-
-
 def smooth_pair_potential(
     rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray, xa: torch.Tensor, xb: torch.Tensor, fast: bool = True,
+    ib: np.ndarray, xa: torch.Tensor, xb: torch.Tensor,
 ) -> torch.Tensor:
     """rho_eps (P,) [m^2 s] for row pairs (ia, ib) as a differentiable function of the states
-    xa, xb (P, 4) = (px, py, yaw, v) (float64 tensors). Rows of a pair share t0_s. fast: pick
-    the contributing slices with the numba kernel (`nb_kernels.smooth_hits`), else numpy."""
+    xa, xb (P, 4) = (px, py, yaw, v) (float64 tensors). Rows of a pair share t0_s. The
+    contributing (pair, slice) cells are picked without gradients by `kernels.potential.
+    smooth_hits`."""
     p = ia.shape[0]
     if p == 0:
         return torch.zeros(0, dtype=torch.float64)
@@ -98,12 +93,9 @@ def smooth_pair_potential(
     tau = t_k - t0[:, None]
     weight = dt * torch.clamp((end[:, None] - t_k) / dt + 1.0, 0.0, 1.0)
     # slice-pairs whose grown supports overlap, found without gradients
-    if fast:
-        hit = smooth_hits(*rows.kernel_rows, *lane_args(lanes), ia, ib, tau.numpy(),
-                          (weight > 0).numpy(), 0.5 * eps, config.blend_m)
-        pp, qq = np.nonzero(hit)
-    else:
-        pp, qq = _hits_reference(rows, lanes, config, ia, ib, tau, weight)
+    hit = smooth_hits(rows.kernel_rows, lane_args(lanes), ia, ib, tau.numpy(),
+                      (weight > 0).numpy(), 0.5 * eps, config.blend_m)
+    pp, qq = np.nonzero(hit)
     if pp.shape[0] == 0:
         return (xa.sum() + xb.sum()) * 0.0 + torch.zeros(p, dtype=torch.float64)
     tabs = lanes.torch_tables() if lanes is not None else None
@@ -123,31 +115,6 @@ def smooth_pair_potential(
     pp_t, qq_t = torch.as_tensor(pp), torch.as_tensor(qq)
     contrib = area * weight[pp_t, qq_t]
     return torch.zeros(p, dtype=torch.float64).index_add(0, pp_t, contrib)
-
-
-def _hits_reference(
-    rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray, tau: torch.Tensor, weight: torch.Tensor,
-) -> tuple[np.ndarray, np.ndarray]:
-    """numpy reference of `nb_kernels.smooth_hits`: the (pair, slice) cells with weight > 0
-    where the eps/2-grown footprints overlap with positive area, as index arrays."""
-    grow = 0.5 * config.eps_m
-    with torch.no_grad():
-        live = (weight > 0).numpy()
-        pp, qq = np.nonzero(live)
-        tau_np = tau.numpy()
-        ax, ay, ayaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ia[pp])
-        bx, by, byaw = poses(rows, lanes, config.blend_m, tau_np[pp, qq][:, None], sel=ib[pp])
-        hla, hwa = rows.half_len[ia[pp]] + grow, rows.half_wid[ia[pp]] + grow
-        hlb, hwb = rows.half_len[ib[pp]] + grow, rows.half_wid[ib[pp]] + grow
-        ax, ay, ayaw, bx, by, byaw = (q[:, 0] for q in (ax, ay, ayaw, bx, by, byaw))
-        near = (ax - bx) ** 2 + (ay - by) ** 2 < (np.hypot(hla, hwa) + np.hypot(hlb, hwb)) ** 2
-        pp, qq = pp[near], qq[near]
-        hit = rect_overlap_area(
-            ax[near], ay[near], ayaw[near], hla[near], hwa[near],
-            bx[near], by[near], byaw[near], hlb[near], hwb[near],
-        ) > 0
-    return pp[hit], qq[hit]
 
 
 def _smooth_overlap(
@@ -190,7 +157,7 @@ def _smooth_overlap(
 
 def smooth_grads(
     rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray, fast: bool = True,
+    ib: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rho_eps (P,), d rho_eps / d x_A (P, 4), d rho_eps / d x_B (P, 4), x = (px, py, yaw, v)."""
     def state(sel: np.ndarray) -> torch.Tensor:
@@ -198,7 +165,7 @@ def smooth_grads(
         return torch.tensor(x, dtype=torch.float64, requires_grad=True)
 
     xa, xb = state(ia), state(ib)
-    rho = smooth_pair_potential(rows, lanes, config, ia, ib, xa, xb, fast=fast)
+    rho = smooth_pair_potential(rows, lanes, config, ia, ib, xa, xb)
     if ia.shape[0] == 0:
         return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4))
     ga, gb = torch.autograd.grad(rho.sum(), (xa, xb), allow_unused=True)

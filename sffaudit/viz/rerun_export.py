@@ -164,7 +164,7 @@ def write_rrd(result: AuditResult, path: str | Path) -> Path:
     """
     import rerun as rr
 
-    from sffaudit.report.atomic import atomic_path
+    from sffaudit.atomic import atomic_path
 
     path = Path(path)
     log = result.log
@@ -221,14 +221,10 @@ def write_rrd(result: AuditResult, path: str | Path) -> Path:
         _text_columns(
             rec,
             "events",
-            np.array([int(e.get("step", 0)) for e in ev], dtype=np.int64),
-            np.array([float(e.get("t_s", 0.0) or 0.0) for e in ev]),
-            [
-                f"{e.get('kind')}: actor {e.get('actor')} other {e.get('other')} "
-                f"{e.get('detail', '')}"
-                for e in ev
-            ],
-            ["WARN" if e.get("kind") in ("collision", "red_light") else "INFO" for e in ev],
+            np.array([e.step for e in ev], dtype=np.int64),
+            np.array([float(e.t_s) for e in ev]),
+            [f"{e.kind}: actor {e.actor} other {e.other} {e.detail}" for e in ev],
+            ["WARN" if e.kind in ("collision", "red_light") else "INFO" for e in ev],
         )
         mo = result.moments
         _text_columns(

@@ -26,15 +26,15 @@ def test_npc_rear_ends_waiting_ego_is_at_fault(tmp_path: Path) -> None:
     result = audit_file(log, CONFIG)
     assert len(result.collisions) == 1
     c = result.collisions[0]
-    assert {c["a_id"], c["b_id"]} == {0, 1}
+    assert {c.a_id, c.b_id} == {0, 1}
     # Contact when the NPC's front reaches the ego's rear: 60 - 4.7 = 55.3 m at 10 m/s.
-    assert abs(c["t_s"] - 5.53) <= 2 * DT_S
-    assert c["at_fault"] == [1]
-    assert c["violation_b"]["first_step"] is not None  # the NPC left the SFF constraint
-    assert c["violation_a"]["first_step"] is None  # the waiting ego never did
+    assert abs(c.t_s - 5.53) <= 2 * DT_S
+    assert c.at_fault == (1,)
+    assert c.violation_b.first_step is not None  # the NPC left the SFF constraint
+    assert c.violation_a.first_step is None  # the waiting ego never did
     assert result.metrics["at_fault_collisions"].value == 0
     assert result.metrics["collisions"].value == 1
-    assert result.metrics["accident_free_steps"].value == c["step"]
+    assert result.metrics["accident_free_steps"].value == c.step
 
 
 def test_ego_running_red_light_into_crossing_traffic_is_at_fault(tmp_path: Path) -> None:
@@ -62,8 +62,8 @@ def test_ego_running_red_light_into_crossing_traffic_is_at_fault(tmp_path: Path)
     result = audit_file(log, CONFIG)
     assert len(result.collisions) == 1
     c = result.collisions[0]
-    assert c["at_fault"] == [0]
-    assert 0 in c["red_light_runners"]
+    assert c.at_fault == (0,)
+    assert 0 in c.red_light_runners
     assert result.metrics["red_light_violations"].value == 1
     assert result.metrics["at_fault_collisions"].value == 1
 
@@ -147,11 +147,11 @@ def test_audit_of_an_imported_sumo_drive_finds_the_collisions_sumo_reports(tmp_p
     )
     result = audit_file(out, CONFIG)
     assert result.log.meta.ego_id == -1
-    reported = [c for c in result.collisions if c["source"] in ("both", "log")]
+    reported = [c for c in result.collisions if c.source in ("both", "log")]
     assert len(reported) == 6
-    assert all(c["source"] == "both" for c in reported)  # geometry found each of them
-    extra = [c for c in result.collisions if c["source"] == "geometry"]
-    assert all(c["penetration_m"] < 0.2 for c in extra), extra
+    assert all(c.source == "both" for c in reported)  # geometry found each of them
+    extra = [c for c in result.collisions if c.source == "geometry"]
+    assert all(c.penetration_m < 0.2 for c in extra), extra
     # Without an ego every pair is audited and blame is given per vehicle.
     assert sum(result.summary["at_fault_by_actor"].values()) >= len(reported)
     assert result.metrics["collisions"].value == len(result.collisions)

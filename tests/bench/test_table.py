@@ -13,18 +13,18 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import ray  # a dev dependency: the Ray backend is tested, never skipped
 
+import sffaudit.record
 from sffaudit.bench.table import execute, make_units, run_table
 from sffaudit.log import read
-
-POLICIES = ("none", "autopilot", "rss", "sff")
-LEVELS = ("no", "low", "intermediate", "high")
+from sffaudit.log.names import LEVELS, POLICIES
 
 
 @pytest.fixture(scope="module")
 def quick_table(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("bench")
-    run_table(iterations=3, steps=1000, workers=2, out_dir=out, echo=lambda s: None)
+    run_table(iterations=3, steps=1000, workers=2, out_dir=out)
     return out
 
 
@@ -60,13 +60,24 @@ def test_quick_table_shape_and_provenance(quick_table: Path) -> None:
         assert r.arrivals_mean == pytest.approx(means[(r.policy, r.level)])
 
 
-def test_rerun_resumes_without_redoing(quick_table: Path) -> None:
-    summaries = sorted((quick_table / "runs").glob("*.summary.json"))
-    before = {p: p.stat().st_mtime_ns for p in summaries}
-    t0 = time.perf_counter()
-    run_table(iterations=3, steps=1000, workers=2, out_dir=quick_table, echo=lambda s: None)
-    assert time.perf_counter() - t0 < 30  # nothing recomputed
-    assert {p: p.stat().st_mtime_ns for p in summaries} == before
+def test_rerun_resumes_without_redoing(
+    quick_table: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs = quick_table / "runs"
+    files = sorted([*runs.glob("*.summary.json"), *runs.glob("*.mcap")])
+    before = {p: p.stat().st_mtime_ns for p in files}
+    recorded: list[Path] = []
+
+    def counting_record_run(path: Path, **kw: object) -> object:
+        recorded.append(Path(path))
+        raise AssertionError("a finished unit was recorded again")
+
+    # One in-process worker, so the patched recorder is the one every unit would call.
+    monkeypatch.setattr(sffaudit.record, "record_run", counting_record_run)
+    run_table(iterations=3, steps=1000, workers=1, out_dir=quick_table)
+    assert recorded == []  # no unit redone
+    assert {p: p.stat().st_mtime_ns for p in files} == before
+    assert len(pd.read_parquet(quick_table / "runs.parquet")) == 3 * 4 * 4
 
 
 def test_interrupted_bench_resumes_and_keeps_finished_runs(tmp_path: Path) -> None:
@@ -119,10 +130,10 @@ def test_interrupted_bench_resumes_and_keeps_finished_runs(tmp_path: Path) -> No
 
 
 def test_ray_backend_on_a_real_local_cluster_matches_local(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
     kw = dict(steps=300, policies=["autopilot", "none"], levels=["high"])
     local = execute(make_units(2, runs_dir=tmp_path / "local", **kw), backend="local", workers=2)
     remote = execute(make_units(2, runs_dir=tmp_path / "ray", **kw), backend="ray", workers=2)
+    assert not ray.is_initialized()  # the cluster the backend started is shut down again
     strip = ("runs_dir", "record_s", "audit_s")
     for a, b in zip(local, remote, strict=True):
         assert {k: v for k, v in a.items() if k not in strip} == {

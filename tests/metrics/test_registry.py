@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from sffaudit.errors import ConfigError
+from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.metrics import REGISTRY, MetricContext, MetricRegistry, compute_metrics
 
 REQUIRED = (
@@ -42,12 +43,12 @@ def _ctx(ego_id: int = 0, n: int = 100) -> MetricContext:
         }
     )
     events = [
-        {"kind": "arrival", "actor": 0, "step": 10},
-        {"kind": "arrival", "actor": 5, "step": 11},
-        {"kind": "red_light", "actor": 0, "step": 20},
-        {"kind": "red_light", "actor": 3, "step": 21},
+        AuditEvent(step=10, t_s=0.5, kind="arrival", actor=0),
+        AuditEvent(step=11, t_s=0.55, kind="arrival", actor=5),
+        AuditEvent(step=20, t_s=1.0, kind="red_light", actor=0),
+        AuditEvent(step=21, t_s=1.05, kind="red_light", actor=3),
     ]
-    collisions = [{"a_id": 0, "b_id": 7, "step": 90, "at_fault": [7]}]
+    collisions = [Collision(row=90, step=90, t_s=4.5, a_id=0, b_id=7, at_fault=(7,))]
     return MetricContext(
         steps=steps,
         pairs=pd.DataFrame(),

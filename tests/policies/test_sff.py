@@ -1,4 +1,6 @@
-"""The SFF driving policy: selection rule, parameters, scenarios in the real World, recording."""
+"""The SFF driving policy as a whole: parameters, scenarios in the real World, recording.
+
+The rules one by one: test_sff_{nominal,junction,cutin,escape,select,lateral}.py."""
 
 from __future__ import annotations
 
@@ -11,55 +13,12 @@ from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorFlag, EventKind, LightState
 from sffaudit.policies import make_policy, policy_names
 from sffaudit.policies.sff import SffPolicy
-from sffaudit.policies.sff_select import candidate_grid, select
 from simulator.config import ScenarioConfig
 from simulator.world import World
 
 EGO = 0
 # the junction gap rules off: only the safety potential decides
 POTENTIAL_ONLY = {"entry_reaction_s": 0.0, "runner_horizon_s": 0.0, "gap_margin_s": -1.0}
-
-
-# ---------------------------------------------------------------- selection rule
-def test_zero_potential_stays_zero_and_nominal_wins_when_free():
-    acc = np.array([-8.0, -4.0, 0.0, 1.0, 2.0])
-    rho = np.array([[0.0], [0.0], [0.0], [0.5], [1.0]])  # leader: more accel, more overlap
-    sel = select(acc, 4, rho, np.zeros(1), np.zeros(1), 2.0, 10.0, 0.9, 1e-6)
-    assert acc[sel.index] == 0.0  # the largest acceleration keeping rho at 0
-    assert sel.binding == 0
-    free = select(acc, 3, np.zeros((5, 1)), np.zeros(1), np.zeros(1), 1.0, 10.0, 0.9, 1e-6)
-    assert acc[free.index] == 1.0 and free.binding == -1
-
-
-def test_positive_potential_must_not_rise_and_falls_to_braking():
-    acc = np.array([-8.0, -4.0, 0.0, 2.0])
-    rho = np.array([[0.2], [0.6], [1.0], [1.5]])
-    # previously 0.5: only candidates at or below 0.5 are admissible -> -8
-    sel = select(acc, 3, rho, np.array([1.5]), np.array([0.5]), 2.0, 10.0, 0.9, 1e-6)
-    assert acc[sel.index] == -8.0
-    assert sel.admissible.tolist() == [True, False, False, False]
-
-
-def test_rear_threat_accelerates_away_with_least_rise():
-    acc = np.array([-8.0, -2.0, 0.0, 2.0])
-    ahead = np.zeros(4)
-    behind = np.array([3.0, 2.0, 1.0, 0.4])  # braking raises the follower's overlap
-    rho = np.stack([ahead, behind], 1)
-    sel = select(acc, 1, rho, np.array([0.0, 1.0]), np.array([0.0, 0.0]), -2.0, 0.3, 0.9, 1e-6,
-                 behind=np.array([False, True]))
-    assert acc[sel.index] == 2.0
-    # the same unavoidable overlap AHEAD forces the safety procedure instead
-    front = select(acc, 1, rho[:, ::-1], np.array([1.0, 0.0]), np.zeros(2), -2.0, 0.3, 0.9,
-                   1e-6, behind=np.array([False, False]))
-    assert front.index == 0 and front.binding == 0
-
-
-def test_jerk_band_yields_to_constraint():
-    acc, i_nom = candidate_grid(2.0, 2.0, 8.0, 3.0, 0.3)
-    assert acc[0] == -8.0 and acc[-1] == 3.0 and np.isclose(acc[i_nom], 2.0)
-    rho = np.where(acc[:, None] > -5.0, 1.0, 0.0)  # only hard braking keeps rho at 0
-    sel = select(acc, i_nom, rho, np.zeros(1), np.zeros(1), 2.0, 0.3, 0.9, 1e-6)
-    assert acc[sel.index] <= -5.0  # far outside the jerk band: the constraint wins
 
 
 # ---------------------------------------------------------------- parameters
@@ -265,28 +224,6 @@ def test_holds_before_the_junction_while_a_light_runner_approaches():
     assert not any(rm.junction[e] >= 0 and r == lane_c for e, r in lanes)
     off, _, _, _, _ = _runner_approach(**POTENTIAL_ONLY)
     assert not any(d.rationale.startswith("holding") for d in off)
-
-
-def test_nominal_hold_stops_before_the_point():
-    from sffaudit.policies.sff_nominal import NominalParams, RoutePath, nominal_accel
-
-    w = World(ScenarioConfig(n_npcs=1, aggression="no"))
-    w.reset(0)
-    rm = w.road_map
-    lane = int(np.flatnonzero((rm.junction < 0) & (rm.lane_length_m > 70))[0])
-    path = RoutePath(np.array([lane]), np.array([0.0]), -1)
-    none = np.full(rm.n_lanes, -1.0)
-    kw = dict(v_mps=10.0, length_m=4.5, max_accel_mps2=3.0, comfort_brake_mps2=3.5,
-              max_brake_mps2=8.0, go_on_yellow=False, params=NominalParams())
-    free = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
-                         np.zeros(1, dtype=np.int64), **kw)
-    held = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
-                         np.zeros(1, dtype=np.int64), hold_m=15.0, **kw)
-    assert not free.held and held.held
-    assert np.isclose(held.accel_mps2, -100.0 / (2.0 * 14.0))  # v^2 / 2(d - stop gap)
-    late = nominal_accel(rm, path, none, np.zeros(rm.n_lanes, dtype=np.int64),
-                         np.zeros(1, dtype=np.int64), hold_m=2.0, **kw)
-    assert not late.held  # too late to stop before it: no hold
 
 
 def _episode(aggression: str, seed: int, steps: int) -> tuple[int, bool]:

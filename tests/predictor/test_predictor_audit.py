@@ -41,7 +41,7 @@ def test_predictor_audit_returns_the_procedure_audit_columns(recording, checkpoi
     cfg = SffConfig()
     pairs, step_max = recompute_pairs_predictor(recording, cfg, checkpoint, step_stride=2)
     ref, _ = recompute_pairs(recording.states, recording.road_map,
-                             recording.meta.vehicle_specs, cfg)
+                             recording.meta.specs, cfg)
     assert list(pairs.columns) == list(ref.columns)
     assert step_max.shape == (recording.states.n_steps,)
     assert len(pairs) > 0 and np.all(pairs["rho"] > 0)
@@ -87,7 +87,12 @@ def test_audit_entry_point_with_predictor_claims(recording, checkpoint):
     assert "rho" in result.pairs.columns and len(result.pairs) > 0
 
 
-@pytest.mark.skipif(not SHIPPED.is_file(), reason="no shipped checkpoint yet")
+def test_the_checkpoint_ships_with_the_package() -> None:
+    remake = "python -m sffaudit.bench.reproduce_predictor OUT"
+    assert SHIPPED.is_file(), f"{SHIPPED} is missing; `{remake}` rebuilds it"
+    assert SHIPPED.with_suffix(".json").is_file()
+
+
 def test_shipped_checkpoint_loads_weights_only_and_predicts(recording):
     state = torch.load(SHIPPED, map_location="cpu", weights_only=True)
     assert all(isinstance(v, torch.Tensor) for v in state.values())

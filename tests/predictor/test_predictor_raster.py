@@ -15,8 +15,8 @@ from sffaudit.predictor.raster import (
     LIGHT_VALUE,
     RasterConfig,
     build_static_layers,
-    rasterize_states,
 )
+from sffaudit.predictor.raster_states import rasterize_states
 
 
 def _states(x, y, yaw, speed=None, length=4.5, width=1.9):

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from sffaudit.viz.rerun_export import _ego_force, _vehicle_outlines, write_rrd
 
@@ -79,8 +78,7 @@ def test_force_arrow_is_minus_the_ego_gradient(result):
 def test_rerun_cli_verifies_the_file(report_dir):
     _, paths = report_dir
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not Path(exe).exists():
-        pytest.skip("the rerun binary is not installed")
+    assert Path(exe).exists(), "the rerun binary ships with rerun-sdk, a dependency"
     proc = subprocess.run(
         [exe, "rrd", "verify", str(paths["run.rrd"])], capture_output=True, text=True, timeout=60
     )

@@ -44,7 +44,7 @@ def test_json_files_are_strict_and_nan_becomes_null(report_dir, result):
     assert summary["metrics"]["min_ttc_s"]["value"] is None
     assert summary["metrics"]["min_ttc_s"]["valid"] is False
     events = _strict_json(out / "events.json")
-    assert [e["kind"] for e in events["events"]] == [e["kind"] for e in result.events]
+    assert [e["kind"] for e in events["events"]] == [e.kind for e in result.events]
     (collision,) = events["collisions"]
     assert collision["at_fault"] == [0]
     assert collision["violation_b"]["first_step"] is None
@@ -76,7 +76,7 @@ def test_a_failure_keeps_old_files_and_others_untouched(result, tmp_path, monkey
 
 
 def test_atomic_writer_removes_its_temporary_file_on_error(tmp_path):
-    from sffaudit.report.atomic import write_with
+    from sffaudit.atomic import write_with
 
     target = tmp_path / "x.parquet"
     target.write_text("old")

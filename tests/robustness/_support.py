@@ -31,7 +31,9 @@ from sffaudit.log.writer import RunWriter
 
 ROOT = Path(__file__).resolve().parents[2]
 PYTHON = sys.executable
-MAX_WALL_S = 5.0  # one reader call on a damaged small file
+# A hang guard, not a speed test: one reader call on a damaged small file takes well under a
+# second; only an unbounded loop (a length or count taken from the damaged bytes) gets near this.
+MAX_WALL_S = 60.0
 MAX_PEAK_MB = 200.0  # traced peak of one reader call on a file that declares a huge length
 DT_S = 0.05
 

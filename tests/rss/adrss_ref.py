@@ -322,10 +322,9 @@ def scene_constellations(scene: dict) -> cs.Constellations:
             ego = scene.get("ego_int", scene["ego"])
             e_raw = e_entry - ego["lon"][1]
             o_raw = o_entry - obj["lon"][1]
-            pos, gap = cs.intersection_relative_position(
-                e_raw, ego["lon"][1] - ego["lon"][0], o_raw, obj["lon"][1] - obj["lon"][0]
-            )
-            rows["lon_position"].append(int(pos))
+            o_len, e_len = obj["lon"][1] - obj["lon"][0], ego["lon"][1] - ego["lon"][0]
+            c, gap = cs.relative_position(o_raw, o_raw + o_len, e_raw, e_raw + e_len)
+            rows["lon_position"].append(int(cs.LON_CODE[c]))
             rows["lon_distance_m"].append(float(gap))
             rows["lat_position"].append(cs.LAT_OVERLAP)
             rows["lat_distance_m"].append(0.0)
@@ -337,17 +336,16 @@ def scene_constellations(scene: dict) -> cs.Constellations:
             rows["other_leave_m"].append(max(0.0, o_leave - obj["lon"][0]))
         else:
             ego = scene["ego"]
-            pos, gap = cs.relative_longitudinal_position(
-                ego["lon"][0], ego["lon"][1], obj["lon"][0], obj["lon"][1]
-            )
-            rows["lon_position"].append(int(pos))
+            c, gap = cs.relative_position(ego["lon"][0], ego["lon"][1], obj["lon"][0],
+                                          obj["lon"][1])
+            rows["lon_position"].append(int(cs.LON_CODE[c]))
             rows["lon_distance_m"].append(float(gap))
             el = lane_left[ego["lane"]]
             ol = lane_left[obj["lane"]]
-            lpos, lgap = cs.relative_lateral_position(
+            c, lgap = cs.relative_position(
                 el + ego["lat"][0], el + ego["lat"][1], ol + obj["lat"][0], ol + obj["lat"][1]
             )
-            rows["lat_position"].append(int(lpos))
+            rows["lat_position"].append(int(cs.LAT_CODE[c]))
             rows["lat_distance_m"].append(float(lgap))
             ego_pos_lane = scene["lane_dir"][ego["lane"]] > 0
             obj_pos_lane = scene["lane_dir"][obj["lane"]] > 0

@@ -1,17 +1,18 @@
-"""Our RSS against the REAL ad-rss-lib 5 (Python binding `ad_rss`): formulas over broad grids,
-and verdicts / proper responses over sequences of time steps through `RssCheck`."""
+"""Our RSS against the REAL ad-rss-lib 5 (Python binding `ad_rss`): the safe-distance kernels
+(`formulas`, through their vectorised face) over broad grids, and verdicts / proper responses
+over sequences of time steps through `RssCheck`."""
 
 from __future__ import annotations
 
+import adrss_ref as R  # noqa: N812  (the real ad-rss binding, a dev dependency: no skip)
 import numpy as np
 import pytest
 
 from sffaudit.rss import constellation as cs
 from sffaudit.rss import formulas as fm
-from sffaudit.rss.check import UNBOUNDED_MPS2, RssChecker
+from sffaudit.rss.check import RssChecker
 from sffaudit.rss.dynamics import RssDynamics, other_vehicle_dynamics
-
-R = pytest.importorskip("adrss_ref", reason="ad-rss binding not installed")
+from sffaudit.rss.result import UNBOUNDED_MPS2
 
 
 def _random_dynamics(rng: np.random.Generator) -> RssDynamics:
@@ -66,6 +67,27 @@ def test_safe_distances_vectorised_equals_scalar_and_regular_grid() -> None:
     for i in range(0, 21, 4):
         for j in range(0, 21, 4):
             assert abs(g[i, j] - R.ref_lateral(lat[i], lat[j], ego, other)) < 1e-6
+
+
+def test_per_object_dynamics_broadcast_like_scalar_calls() -> None:
+    """Dynamics fields given as arrays (one value per object) broadcast against the speeds."""
+    rng = np.random.default_rng(5)
+    dyns = [_random_dynamics(rng) for _ in range(6)]
+    stacked = RssDynamics(
+        **{f: np.array([getattr(d, f) for d in dyns]) for f in RssDynamics.__dataclass_fields__}
+    )
+    ego = RssDynamics()
+    v = rng.uniform(0.0, 30.0, 6)
+    lat = rng.uniform(-2.0, 2.0, 6)
+    same = fm.safe_longitudinal_distance_same_direction(v, 12.0, stacked, ego)
+    opp = fm.safe_longitudinal_distance_opposite_direction(12.0, v, ego, stacked)
+    side = fm.safe_lateral_distance(lat, 0.3, stacked, ego)
+    assert same.shape == opp.shape == side.shape == (6,)
+    for i, d in enumerate(dyns):
+        assert same[i] == fm.safe_longitudinal_distance_same_direction(v[i], 12.0, d, ego)
+        assert abs(same[i] - R.ref_same(v[i], 12.0, d, ego)) < 1e-6
+        assert abs(opp[i] - R.ref_opposite(12.0, v[i], ego, d)) < 1e-6
+        assert abs(side[i] - R.ref_lateral(lat[i], 0.3, d, ego)) < 1e-6
 
 
 def test_paper_example_values() -> None:

@@ -5,9 +5,35 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
-from sffaudit.rss.frames import Polyline
-from sffaudit.rss.world import _project_scan, project
+from sffaudit.rss.frames import Polyline, project
+
+
+@njit
+def _project_scan(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, x, y):
+    """`frames.project` by a plain scan over every segment in order: the nearest segment (the
+    first one on ties), its straight extension at both ends of the line."""
+    n, m = x.shape[0], pl_ax.shape[0]
+    s, d, h = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        best, bj, bf = np.inf, 0, 0.0
+        for j in range(m):
+            rx, ry = x[i] - pl_ax[j], y[i] - pl_ay[j]
+            f = (rx * pl_dx[j] + ry * pl_dy[j]) / (pl_len[j] * pl_len[j])
+            if f < 0.0 and j > 0:
+                f = 0.0
+            if f > 1.0 and j < m - 1:
+                f = 1.0
+            ex, ey = rx - f * pl_dx[j], ry - f * pl_dy[j]
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, bj, bf = d2, j, f
+        rx, ry = x[i] - pl_ax[bj], y[i] - pl_ay[bj]
+        s[i] = pl_s0[bj] + bf * pl_len[bj]
+        d[i] = (pl_dx[bj] * ry - pl_dy[bj] * rx) / pl_len[bj]
+        h[i] = pl_h[bj]
+    return s, d, h
 
 
 def _scan(line: Polyline, x: np.ndarray, y: np.ndarray):

@@ -7,10 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sffaudit import record
 from sffaudit.audit.rss_replay import COLUMNS, replay_rss, replay_rss_stepwise
 from sffaudit.log import read
-
-record = pytest.importorskip("sffaudit.record")
 
 
 @pytest.fixture(scope="module")

@@ -4,14 +4,12 @@ brakes for a cut-in, while a naive cruise policy under it would crash."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from roads import states, straight_road
 
+from sffaudit.bench.rss_cost import check_cost_us
 from sffaudit.log import Decision, TrafficLights
-from sffaudit.rss.bench import check_cost_us
-
-base = pytest.importorskip("sffaudit.policies.base")
-from sffaudit.policies.rss import RssPolicy  # noqa: E402
+from sffaudit.policies import base
+from sffaudit.policies.rss import RssPolicy
 
 DT = 0.05
 

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from sffaudit.log import ActorFlag
 from sffaudit.policies.rss import RssPolicy
-
-world_mod = pytest.importorskip("simulator.world")
-from simulator.config import ScenarioConfig  # noqa: E402
+from simulator import world as world_mod
+from simulator.config import ScenarioConfig
 
 
 def _place(w, row: int, lane: int, s_m: float, speed_mps: float) -> None:

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _sff_roads import grid_town, synthetic_series
 
 from sffaudit.errors import ConfigError
 from sffaudit.sff import (
@@ -13,7 +14,6 @@ from sffaudit.sff import (
     force,
     potential,
 )
-from sffaudit.sff.bench import grid_town, synthetic_series
 
 
 @pytest.fixture(scope="module")
@@ -22,9 +22,12 @@ def town():
     return rm, build_lane_table(rm), synthetic_series(rm, 400, 51, seed=2)
 
 
-def test_audit_pairs_matches_single_step(town):
+@pytest.mark.parametrize("procedure", ["brake-along-lane", "brake-straight"])
+def test_audit_pairs_matches_single_step(town, procedure):
+    """The batched audit (numba poses per pair) finds exactly the pairs and rho of the public
+    single-step potential of each step's claimed sets, and the same forces."""
     rm, lanes, series = town
-    cfg = SffConfig()
+    cfg = SffConfig(procedure=procedure)
     res = audit_pairs(series, lanes, cfg, brake_mps2_by_kind={0: 6.0}, wheelbase_by_kind={0: 2.8},
                       steps=slice(0, 400, 7))
     cols = res.columns

@@ -20,8 +20,8 @@ from sffaudit.sff import (
     rho_dot_control_gradient,
     smooth_potential,
 )
+from sffaudit.sff.kernels.geometry import rect_area
 from sffaudit.sff.lanes import frame_pose
-from sffaudit.sff.overlap import rect_overlap_area
 
 BRAKE = np.array([4.0, 5.0])
 WB = np.array([2.8, 2.8])
@@ -52,7 +52,7 @@ def test_smooth_converges_to_exact(lanes):
         last = [c.center[0, -1, 0:1], c.center[0, -1, 1:2], c.yaw[0, -1:], c.half_len[:1],
                 c.half_wid[:1], c.center[1, -1, 0:1], c.center[1, -1, 1:2], c.yaw[1, -1:],
                 c.half_len[1:], c.half_wid[1:]]
-        exact += frac * 0.1 * rect_overlap_area(*last)[0]
+        exact += frac * 0.1 * rect_area(*(float(q[0]) for q in last), np.empty((4, 8)))
         found += 1
         errs = []
         for eps, nodes in ((0.4, 24), (0.1, 48), (0.025, 96)):

@@ -1,37 +1,11 @@
-"""Exact rectangle overlap vs shapely, the lane frame's exact inverse, brake-along-lane on a
-curve."""
+"""The lane frame's exact inverse and brake-along-lane on a curve (the box overlap is tested
+against shapely in test_kernels.py)."""
 
 import numpy as np
-import shapely
 from _sff_roads import make_states
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from sffaudit.sff import SffConfig, claimed_sets
 from sffaudit.sff.lanes import frame_pose, to_frame
-from sffaudit.sff.overlap import rect_corners, rect_overlap_area
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.integers(0, 2**32 - 1))
-def test_overlap_matches_shapely(seed):
-    rng = np.random.default_rng(seed)
-    q = 64
-    a = [rng.uniform(-3, 3, q), rng.uniform(-3, 3, q), rng.uniform(-4, 4, q),
-         rng.uniform(0.3, 3, q), rng.uniform(0.3, 2, q)]
-    b = [rng.uniform(-3, 3, q), rng.uniform(-3, 3, q), rng.uniform(-4, 4, q),
-         rng.uniform(0.3, 3, q), rng.uniform(0.3, 2, q)]
-    ours = rect_overlap_area(*a, *b)
-    ref = shapely.area(shapely.intersection(
-        shapely.polygons(rect_corners(*a)), shapely.polygons(rect_corners(*b))))
-    np.testing.assert_allclose(ours, ref, atol=1e-10)
-
-
-def test_overlap_aligned_and_touching():
-    z, one = np.zeros(4), np.ones(4)
-    area = rect_overlap_area(z, z, z, 2 * one, one, np.array([1.0, 3.0, 4.0, 0.0]),
-                             np.array([0.0, 0.0, 0.0, 2.0]), z, 2 * one, one)
-    np.testing.assert_allclose(area, [6.0, 2.0, 0.0, 0.0])
 
 
 def test_lane_frame_inverse_is_exact(lanes):

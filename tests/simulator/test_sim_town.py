@@ -2,7 +2,8 @@ import numpy as np
 
 from sffaudit.log import RoadMap
 from sffaudit.log.roadmap import TURN_LEFT, TURN_RIGHT, TURN_STRAIGHT
-from simulator.town import LaneGeometry, build_town, min_radius_m, strongly_connected
+from simulator.lanes import LaneGeometry, strongly_connected
+from simulator.town import build_town, min_radius_m
 
 
 def test_lane_graph_strongly_connected():

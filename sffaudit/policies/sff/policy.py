@@ -1,0 +1,392 @@
+"""`SffPolicy`: the per-step composition of the SFF policy's rules (see the package docstring)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sffaudit.errors import CheckpointError, ConfigError
+from sffaudit.log import ActorKind, ActorStates, Decision
+from sffaudit.policies.base import Observation
+from sffaudit.policies.sff.creep import blocked_time, creep_step
+from sffaudit.policies.sff.cutin import ghost_rows, with_ghosts
+from sffaudit.policies.sff.escape import cap_at_light
+from sffaudit.policies.sff.junction import (
+    HOLD_BOX,
+    HOLD_GAP,
+    HOLD_GATE,
+    HOLD_NONE,
+    HOLD_RUNNER,
+    held_nominal,
+    junction_hold,
+)
+from sffaudit.policies.sff.lateral import (
+    lane_change_pose,
+    lane_change_s,
+    pure_pursuit,
+    pursuit_point,
+)
+from sffaudit.policies.sff.near import near_rows
+from sffaudit.policies.sff.nominal import (
+    Nominal,
+    RoutePath,
+    YellowMemory,
+    nominal_accel,
+    route_path,
+    yellow_update,
+)
+from sffaudit.policies.sff.potential import EgoPotential
+from sffaudit.policies.sff.rationale import (
+    NO_FORCE,
+    binding_row,
+    pair_force,
+    pair_terms,
+    rationale,
+)
+from sffaudit.policies.sff.select import SelectResult, StepMemory, candidate_grid, select_step
+from sffaudit.policies.sff.tables import MOVING_MPS, Actors, Bodies, Ego, RoadTables
+from sffaudit.policies.sff.tuning import SffTuning
+from sffaudit.sff import LaneTable, SffConfig, build_lane_table
+
+DEFAULT_SFF = {"margin_m": 0.6}
+# The trained checkpoint that ships with the package.
+SHIPPED_PREDICTOR = Path(__file__).resolve().parents[2] / "predictor" / "predictor.pt"
+
+
+class SffPolicy:
+    """The SFF driving policy. Parameters (all JSON-able, kept in `self.params`):
+
+    sff: SffConfig fields of the ego-vs-others potential (the ego's expanded margin_m among
+    them; default margin_m 0.6 m); ego_reaction_s / other_reaction_s [s]; brake: "max" or
+    "comfort", the vehicle_specs brake of every actor's safety procedure; claimed_sets:
+    "procedure" (the hand-written safety procedure) or "predictor" (the other actors' claims
+    from the learned predictor, `predictor_path`, by default the shipped checkpoint; the ego's
+    own claim stays its braking procedure); any `SffTuning` field.
+    """
+
+    name = "sff"
+
+    def __init__(
+        self,
+        sff: Mapping[str, Any] | None = None,
+        ego_reaction_s: float = 1.0,
+        other_reaction_s: float = 0.5,
+        brake: str = "max",
+        claimed_sets: str = "procedure",
+        predictor_path: str | None = None,
+        **tuning: Any,
+    ) -> None:
+        if claimed_sets not in ("procedure", "predictor"):
+            raise ConfigError(
+                f"sff policy: claimed_sets is {claimed_sets!r}; use 'procedure' or 'predictor'."
+            )
+        if claimed_sets == "predictor" and predictor_path is None:
+            predictor_path = str(SHIPPED_PREDICTOR)
+        if claimed_sets == "predictor" and not Path(predictor_path).is_file():
+            raise CheckpointError(f"{predictor_path}: no such predictor checkpoint file.")
+        if brake not in ("max", "comfort"):
+            raise ConfigError(f"sff policy: brake is {brake!r}; use 'max' or 'comfort'.")
+        unknown = set(tuning) - {f.name for f in dataclasses.fields(SffTuning)}
+        if unknown:
+            raise ConfigError(f"sff policy: unknown parameters {sorted(unknown)}.")
+        sff_fields = {**DEFAULT_SFF, **dict(sff or {})}
+        try:
+            self.config = SffConfig(**sff_fields)
+        except TypeError as exc:
+            raise ConfigError(f"sff policy: bad 'sff' parameters ({exc}).") from None
+        if self.config.mode != "spacetime":
+            raise ConfigError("sff policy: sff.mode must be 'spacetime' (the fast path's mode).")
+        for name, value in (
+            ("ego_reaction_s", ego_reaction_s),
+            ("other_reaction_s", other_reaction_s),
+        ):
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"sff policy: {name} is {value}; give a number >= 0.")
+        self.tuning = SffTuning(**tuning)
+        self.ego_reaction_s = float(ego_reaction_s)
+        self.other_reaction_s = float(other_reaction_s)
+        self.brake = brake
+        self.params: dict[str, Any] = {
+            "sff": dataclasses.asdict(self.config),
+            "ego_reaction_s": self.ego_reaction_s,
+            "other_reaction_s": self.other_reaction_s,
+            "brake": brake,
+            "claimed_sets": claimed_sets,
+            "predictor_path": predictor_path,
+            **dataclasses.asdict(self.tuning),
+        }
+        self.claimed_sets = claimed_sets
+        self.predictor_path = predictor_path
+        self._rules = self.tuning.rule_params(self.config, ego_reaction_s, other_reaction_s)
+        self._predictor: Any = None
+        self._lanes: LaneTable | None = None
+        self._map_id = -1
+
+    # ------------------------------------------------------------------ setup
+    def reset(self, obs: Observation) -> None:
+        rm = obs.road_map
+        if self._lanes is None or self._map_id != id(rm):
+            from simulator.lanes import LaneGeometry
+
+            self._lanes = build_lane_table(rm, self.config.lane_step_m, self.config.path_lanes)
+            self._road = RoadTables.build(rm, LaneGeometry.of(rm))
+            self._map_id = id(rm)
+            if self.claimed_sets == "predictor":
+                from sffaudit.predictor.claims import PredictorClaims
+
+                self._predictor = PredictorClaims(self.predictor_path, rm, obs.vehicle_specs)
+        specs = obs.vehicle_specs
+        kinds = [int(k) for k in specs]
+        size = max(max(kinds), int(ActorKind.OTHER)) + 1
+        key = "max_brake_mps2" if self.brake == "max" else "comfort_brake_mps2"
+        self._brake_by_kind = np.full(size, 6.0)  # the audit's default for undescribed kinds
+        self._wheelbase_by_kind = np.full(size, 2.8)
+        for k in kinds:
+            self._brake_by_kind[k] = float(specs[str(k)][key])
+            self._wheelbase_by_kind[k] = float(specs[str(k)]["wheelbase_m"])
+        self._potential = EgoPotential(
+            self._lanes,
+            self.config,
+            self._brake_by_kind,
+            self.ego_reaction_s,
+            self.other_reaction_s,
+            self._predictor,
+        )
+        self._memory = StepMemory(np.zeros(0, dtype=np.int64), np.zeros(0), 0.0)
+        self._yellow = YellowMemory(-1, False)
+        self._lc_target = -1
+        self._lc_t = 0.0
+        self._blocked_s = 0.0
+
+    # ------------------------------------------------------------------ decide
+    def decide(self, obs: Observation) -> Decision:
+        if self._lanes is None or self._map_id != id(obs.road_map):
+            self.reset(obs)
+        st_obs, e, tun, rules = obs.states, obs.ego_index, self.tuning, self._rules
+        spec = obs.spec(int(st_obs.kind[e]))
+        ego = Ego.of(e, spec)
+        actors = Actors.of(st_obs, obs.lane_s_m, obs.next_connector)
+        v = float(st_obs.speed[e])
+        lane = int(st_obs.lane[e])
+        s_m = float(obs.lane_s_m[e])
+        route = np.asarray(obs.route_lanes)
+        dest = int(obs.destination[0])
+        path = route_path(self._road, route, lane, s_m, dest, tun.lookahead_m, rules.path_lanes)
+        st, src = self._with_ghosts(obs, actors, path)
+        nominal = self._nominal(obs, path, ego, actors)
+        a_nom = nominal.accel_mps2
+        jerk_step = tun.jerk_mps3 * obs.dt_s
+        prev = self._memory.accel_mps2
+        if v < 0.05:  # at standstill a brake command is only a hold: release it at once
+            prev = max(prev, 0.0)
+            self._memory = self._memory._replace(accel_mps2=prev)
+        grid, i_nom = candidate_grid(
+            a_nom, prev, ego.max_brake_mps2, ego.max_accel_mps2, jerk_step, tun.n_coarse
+        )
+        grid = cap_at_light(grid, i_nom, nominal.light, tun.light_caps_accel)
+        creep = self._blocked_s >= tun.creep_after_s and v < tun.creep_speed_mps
+        accels = np.append(grid, st.accel[e])
+        bodies = Bodies.of(st)
+        near = near_rows(e, float(accels.max()), bodies, self._brake_by_kind, rules)
+        rows = near.rows
+        rho_all = self._potential.candidates(st, rows, accels, obs.t_s, path.lanes, obs.lights)
+        rho = rho_all[:-1, 1:]
+        sel = select_step(grid, i_nom, rho_all, rows, bodies, self._memory, jerk_step, rules)
+        index, creeping, hit_ids, hit_rho = sel.index, False, sel.hit_ids, sel.hit_rho
+        if creep and a_nom > 0 and grid[index] <= 0.0:
+            creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2)
+            index, creeping, hit_ids, hit_rho = creep_step(st, rows, grid, rho, sel, *creep_at)
+        a = float(grid[index])
+        steer = self._steer(obs, path, v, spec, a, st_obs, e, lane, s_m)
+        binder = None if sel.binding < 0 else bool(st.speed[rows[sel.binding + 1]] > MOVING_MPS)
+        self._blocked_s = blocked_time(
+            self._blocked_s, obs.dt_s, v, a_nom, a, binder, tun.creep_speed_mps
+        )
+        self._memory = StepMemory(hit_ids, hit_rho, a)
+        terms = {
+            "rho_nominal": sel.rho_nominal,
+            "rise": float(sel.rise[index]),
+            "n_admissible": float(sel.n_admissible),
+            "n_near": float(near.n_within),
+        }
+        row_b, rho_b = binding_row(rows, src, rho[index], sel.binding, terms)
+        return self._decision(obs, nominal, a, steer, ego, row_b, rho_b, path, creeping, terms)
+
+    def _with_ghosts(
+        self, obs: Observation, actors: Actors, path: RoutePath
+    ) -> tuple[ActorStates, np.ndarray | None]:
+        """The observation's states with the cut-in ghosts appended (`cutin`), and the real
+        row of every row (None: no ghost, every row is its own)."""
+        if self._rules.cut_in_cue_rad < 0.0:
+            return obs.states, None
+        ghosts = ghost_rows(
+            obs.ego_index, actors, path.lanes, self._road, self._rules.cut_in_cue_rad
+        )
+        return with_ghosts(obs.states, ghosts)
+
+    # ------------------------------------------------------------------ pieces
+    def _nominal(self, obs: Observation, path: RoutePath, ego: Ego, actors: Actors) -> Nominal:
+        """Nominal command (`nominal`), with the yellow-light decision taken once per approach
+        and the junction hold (`_junction_hold`)."""
+        road, rules, lights = self._road, self._rules, obs.lights.state
+        self._yellow = yellow_update(path, road, lights, self._yellow, actors, ego, rules)
+        go = self._yellow.go
+        nom = nominal_accel(path, road, lights, actors, ego, go, rules, math.inf)
+        hold_m, rule = self._junction_hold(obs, path, nom.accel_mps2, ego, actors)
+        if math.isfinite(hold_m):
+            nom = nominal_accel(path, road, lights, actors, ego, go, rules, hold_m)
+        v = float(actors.speed[ego.row])
+        return held_nominal(nom, hold_m, rule, v, rules)
+
+    def _junction_hold(
+        self, obs: Observation, path: RoutePath, a_nom: float, ego: Ego, actors: Actors
+    ) -> tuple[float, int]:
+        """(front bumper to where the ego must hold [m], HOLD_* rule), (inf, HOLD_NONE) when
+        it need not (`junction`); the entry gate's potential is evaluated here: the ego's claim
+        with reaction time entry_reaction_s, holding max(a_nom, 0), against the gate rows."""
+        road, rules = self._road, self._rules
+        hold = junction_hold(path, a_nom, ego, actors, road, obs.lights.state, rules)
+        if hold.rule in (HOLD_BOX, HOLD_RUNNER):
+            return hold.entry_m, hold.rule
+        a_gate = max(a_nom, 0.0)  # the ego's long-reaction claim against crossers
+        if hold.gate_rows.shape[0] and self._potential.gate_blocked(
+            obs.states, hold.gate_rows, a_gate, obs.t_s, rules.entry_reaction_s, path.lanes
+        ):
+            return hold.entry_m, HOLD_GATE
+        if math.isfinite(hold.wait_m):
+            return hold.wait_m, HOLD_GAP
+        return math.inf, HOLD_NONE
+
+    def _steer(
+        self,
+        obs: Observation,
+        path: RoutePath,
+        v: float,
+        spec: Mapping[str, Any],
+        a: float,
+        st: ActorStates,
+        e: int,
+        lane: int,
+        s_m: float,
+    ) -> float:
+        """Pure pursuit (`lateral`); starts, continues or ends a lane change."""
+        rm, tun = obs.road_map, self.tuning
+        ld = tun.pursuit_gain_s * v + tun.pursuit_min_m
+        if self._lc_target >= 0:
+            self._lc_t += obs.dt_s
+            if (
+                lane == self._lc_target
+                or self._lc_t > tun.lane_change_timeout_s
+                or self._lc_target not in (int(rm.left[lane]), int(rm.right[lane]))
+            ):
+                self._lc_target = -1
+        target = path.lane_change_to
+        length = float(rm.lane_length_m[lane])
+        if (
+            self._lc_target < 0
+            and target >= 0
+            and 3.0 < s_m < length - 3.0
+            and self._lane_change_clear(obs, target, a, st, e, lane, s_m)
+        ):
+            self._lc_target, self._lc_t = target, 0.0
+        if self._lc_target >= 0:
+            s_t = lane_change_s(rm, lane, s_m, self._lc_target)
+            seq, lane_p = np.asarray(obs.route_lanes), self._lc_target
+            s_p = s_t + max(ld, tun.lane_change_min_m)
+        else:
+            seq, lane_p, s_p = path.lanes, lane, s_m + ld
+        point = pursuit_point(self._road, seq, lane_p, s_p)
+        return pure_pursuit(
+            float(st.x[e]),
+            float(st.y[e]),
+            float(st.yaw[e]),
+            float(spec["wheelbase_m"]),
+            float(spec["max_steer_rad"]),
+            point,
+        )
+
+    def _lane_change_clear(
+        self,
+        obs: Observation,
+        target: int,
+        a: float,
+        st: ActorStates,
+        e: int,
+        lane: int,
+        s_m: float,
+    ) -> bool:
+        """Whether the ego placed beside itself in `target`, holding `a`, has rho 0 with all."""
+        x, y, h = lane_change_pose(obs.road_map, lane, s_m, target)
+        moved = st.replace(x=st.x.copy(), y=st.y.copy(), yaw=st.yaw.copy(), lane=st.lane.copy())
+        moved.x[e], moved.y[e], moved.yaw[e], moved.lane[e] = x, y, h, target
+        rows = near_rows(e, a, Bodies.of(moved), self._brake_by_kind, self._rules).rows
+        route = np.asarray(obs.route_lanes)
+        k = np.flatnonzero(route == target)
+        ego_path = route[k[0] :] if k.size else np.array([target])
+        accels = np.array([a, max(a, 0.0)])
+        rho = self._potential.candidates(moved, rows, accels, obs.t_s, ego_path, obs.lights)
+        return bool(rho.max() <= 0.0)
+
+    def _decision(
+        self,
+        obs: Observation,
+        nominal: Nominal,
+        a: float,
+        steer: float,
+        ego: Ego,
+        row_b: int,
+        rho_b: float,
+        path: RoutePath,
+        creeping: bool,
+        terms: dict[str, float],
+    ) -> Decision:
+        """The Decision: `terms` arrives with rho_nominal, rise, n_admissible, n_near (and the
+        cut-in terms when a ghost binds)."""
+        st, e = obs.states, obs.ego_index
+        terms["v_target_mps"] = nominal.v_target_mps
+        terms["stop_dist_m"] = nominal.stop_dist_m if math.isfinite(nominal.stop_dist_m) else -1.0
+        terms["creep"] = float(creeping)
+        terms["lane_change_to"] = float(self._lc_target)
+        terms["force_computed"] = 0.0
+        force_v: tuple[float, float, float, float] = NO_FORCE
+        margin = 0.0
+        actor = int(st.id[row_b]) if row_b >= 0 else -1
+        if row_b >= 0:
+            terms.update(pair_terms(st, e, row_b))
+            if self.tuning.with_force and rho_b > 0.0:
+                force_v, margin, _ = pair_force(
+                    obs,
+                    self._lanes,
+                    self.config,
+                    a,
+                    steer,
+                    row_b,
+                    path.lanes,
+                    self._brake_by_kind,
+                    self._wheelbase_by_kind,
+                    self._potential.reaction(2),
+                )
+                terms["force_computed"] = 1.0
+        why = rationale(obs, nominal, a, row_b, rho_b, terms, ego.max_brake_mps2, creeping)
+        return Decision(
+            step=obs.step,
+            policy=self.name,
+            nominal_accel_mps2=float(nominal.accel_mps2),
+            nominal_steer_rad=steer,
+            accel_mps2=a,
+            steer_rad=steer,
+            binding_actor=actor,
+            rho=rho_b,
+            force=force_v,
+            margin=margin,
+            rationale=why,
+            terms=terms,
+        )
+
+
+__all__ = ["SelectResult", "SffPolicy", "SffTuning"]
