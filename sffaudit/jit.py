@@ -47,6 +47,9 @@ def source_hash() -> str:
 
 
 def _base_dir() -> Path:
+    inherited = Path(os.environ.get(_ENV, ""))
+    if inherited.name.startswith("sffaudit-"):  # a parent process's folder: go beside it
+        return inherited.parent
     user = os.environ.get(_USER_ENV)
     if user:
         return Path(user)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from sffaudit.errors import CheckpointError, ConfigError
-from sffaudit.log import ActorKind, ActorStates, Decision
+from sffaudit.log import ActorKind, ActorStates, Decision, VehicleSpec
 from sffaudit.policies.base import Observation
 from sffaudit.policies.sff.creep import blocked_time, creep_step
 from sffaudit.policies.sff.cutin import ghost_rows, with_ghosts
@@ -267,7 +267,7 @@ class SffPolicy:
         obs: Observation,
         path: RoutePath,
         v: float,
-        spec: Mapping[str, Any],
+        spec: VehicleSpec,
         a: float,
         st: ActorStates,
         e: int,
@@ -305,8 +305,8 @@ class SffPolicy:
             float(st.x[e]),
             float(st.y[e]),
             float(st.yaw[e]),
-            float(spec["wheelbase_m"]),
-            float(spec["max_steer_rad"]),
+            float(spec.wheelbase_m),
+            float(spec.max_steer_rad),
             point,
         )
 

@@ -1,0 +1,70 @@
+"""numba's cache folder follows the sources (`sffaudit.jit`): an edit anywhere gives a new folder,
+an inherited folder of other sources is replaced, and pruning never removes a folder in use."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from sffaudit import jit
+
+
+def test_configured_folder_is_named_by_the_source_hash():
+    folder = Path(os.environ["NUMBA_CACHE_DIR"])
+    assert folder.name == f"sffaudit-{jit.source_hash()}"
+    assert folder.is_dir()
+
+
+def test_hash_changes_with_any_source(tmp_path, monkeypatch):
+    """A copy of the packages hashes equal; one changed byte in a file nobody compiles (a
+    constant a kernel may freeze) gives another hash."""
+    root = Path(jit.__file__).resolve().parent.parent
+    for pkg in ("sffaudit", "simulator"):
+        for src in (root / pkg).rglob("*.py"):
+            dst = tmp_path / src.relative_to(root)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            dst.write_bytes(src.read_bytes())
+    copy = tmp_path / "sffaudit" / "jit.py"
+    monkeypatch.setattr(jit, "__file__", str(copy))
+    same = jit.source_hash()
+    names = tmp_path / "sffaudit" / "log" / "names.py"
+    text = names.read_bytes()
+    old, new = b"HARD_BRAKE_MPS2: float = 4.05", b"HARD_BRAKE_MPS2: float = 4.06"
+    assert old in text
+    names.write_bytes(text.replace(old, new))
+    changed = jit.source_hash()
+    monkeypatch.undo()
+    assert same == jit.source_hash()
+    assert changed != same
+
+
+def test_child_with_a_foreign_inherited_folder_gets_its_own(tmp_path):
+    foreign = tmp_path / "sffaudit-0000000000000000"
+    foreign.mkdir()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(foreign)}
+    out = subprocess.run(
+        [sys.executable, "-c", "import os, sffaudit; print(os.environ['NUMBA_CACHE_DIR'])"],
+        env=env, capture_output=True, text=True, check=True,
+    ).stdout.strip()
+    assert Path(out).name == f"sffaudit-{jit.source_hash()}"
+    assert Path(out).parent == tmp_path
+
+
+def test_prune_keeps_recent_folders(tmp_path):
+    old_s = time.time() - 2 * jit.STALE_AFTER_S
+    folders = []
+    for i in range(jit.KEEP_VERSIONS + 3):
+        f = tmp_path / f"sffaudit-{i:016d}"
+        f.mkdir()
+        folders.append(f)
+    stale = folders[:2]  # beyond the newest KEEP_VERSIONS and unused for long
+    for f in stale:
+        os.utime(f, (old_s, old_s))
+    keep = folders[-1]
+    jit._prune(tmp_path, keep)
+    left = {p.name for p in tmp_path.iterdir()}
+    assert not any(f.name in left for f in stale)
+    assert all(f.name in left for f in folders[2:])  # recent ones stay, however many
