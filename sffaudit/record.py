@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit.interrupt import deferred_sigint
 from sffaudit.log import SCHEMA_VERSION, EventKind, RunMeta
 from sffaudit.log.writer import RunWriter
 from sffaudit.policies import make_policy
@@ -113,9 +114,16 @@ def record_run(
     events: list = []
     start = time.perf_counter()
     k = 0
-    with RunWriter(out_path, meta, world.road_map, force=force, viz=viz) as writer:
+    with (
+        deferred_sigint() as stop,
+        RunWriter(out_path, meta, world.road_map, force=force, viz=viz) as writer,
+    ):
         scene = _scene_writer(writer, world.road_map) if viz else None
         for k in range(steps):
+            if stop.requested:
+                # Ctrl-C: raised here, between steps, so the writer closes the file as
+                # interrupted and the caller sees the KeyboardInterrupt.
+                raise KeyboardInterrupt
             decision = ego_policy.decide(obs)
             writer.write_step(k, obs.t_s, obs.states, obs.lights, decision, events)
             if scene is not None:

@@ -17,7 +17,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("sffaudit", "simulator")
 
 # Small helpers every part may import; each imports nothing but other leaves.
-LEAVES = frozenset({"sffaudit", "errors", "jit", "atomic", "provenance", "progress"})
+LEAVES = frozenset(
+    {"sffaudit", "errors", "jit", "atomic", "provenance", "progress", "interrupt"}
+)
 
 # part -> the parts it may import (besides itself and the leaves). Keep in step with the layer
 # picture in docs/architecture.md.

@@ -1,0 +1,51 @@
+"""Ctrl-C taken at a step boundary, never inside a compiled kernel.
+
+Python raises `KeyboardInterrupt` at whatever bytecode runs when SIGINT arrives. In a loop that
+calls numba kernels that can be the argument typing inside numba's dispatcher, and a
+`KeyboardInterrupt` there crashed the process (SIGSEGV, about one Ctrl-C in three on the
+recording loop) instead of closing the log. `deferred_sigint` swaps the SIGINT handler for one
+that only sets a flag; the loop checks `requested` between steps and stops cleanly. A second
+Ctrl-C before the loop has stopped raises `KeyboardInterrupt` at once (the user insists).
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+
+class StopRequest:
+    """Whether Ctrl-C was pressed while the `deferred_sigint` block runs."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+
+@contextmanager
+def deferred_sigint() -> Iterator[StopRequest]:
+    """Within the block, SIGINT sets `StopRequest.requested` instead of raising.
+
+    Off the main thread, or when SIGINT is not Python's default handler (ignored, or a caller's
+    own handler), the handler is left alone and `requested` stays False.
+    """
+    stop = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is not signal.default_int_handler:
+        yield stop
+        return
+    signal.signal(signal.SIGINT, stop._on_sigint)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)
