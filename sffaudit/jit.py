@@ -4,10 +4,12 @@ numba's on-disk cache (`@njit(cache=True)`) is checked against the file that def
 only. A kernel that calls a helper from another file, or reads a constant imported from another
 module (numba freezes global values at compile time), would keep its stale machine code after that
 other file changes. Instead of patching numba's cache objects, we point numba's documented cache
-setting (`NUMBA_CACHE_DIR`) at a folder named by a hash of every Python source of the `sffaudit`
-and `simulator` packages: any edit anywhere gives a fresh folder, and identical sources (a clean
-clone, CI, an installed wheel) share one. This lets compiled helpers live in one module per
-package and be called from any other (`sffaudit/sff/kernels/geometry.py`, `simulator/kernels.py`).
+setting (`NUMBA_CACHE_DIR`) at a folder named by a hash of every source compiled code can
+depend on (`kernel_sources`: the modules that import numba and, transitively, every module of
+ours they import): any edit there gives a fresh folder, an edit elsewhere (the CLI, the report)
+keeps the compiled kernels, and identical sources (a clean clone, CI, an installed wheel) share
+one. This lets compiled helpers live in one module per package and be called from any other
+(`sffaudit/sff/kernels/geometry.py`, `simulator/kernels.py`).
 
 The folder is `$NUMBA_CACHE_DIR/sffaudit-<hash>` when the user set `NUMBA_CACHE_DIR`, else
 `$XDG_CACHE_HOME/sffaudit/numba/sffaudit-<hash>` (`~/.cache/...`); folders beyond the newest
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -32,17 +35,72 @@ _USER_ENV = "SFFAUDIT_USER_NUMBA_CACHE_DIR"  # the user's own setting, kept for 
 _ROOTS = ("sffaudit", "simulator")
 
 
+_FROM = re.compile(
+    rb"^[ \t]*from[ \t]+((?:sffaudit|simulator)[\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M
+)
+_USES_NUMBA = re.compile(rb"^[ \t]*(?:from|import)[ \t]+numba\b", re.M)
+_IMPORT = re.compile(rb"^[ \t]*import[ \t]+((?:sffaudit|simulator)[\w.]*)", re.M)
+
+
+def _module_file(here: Path, dotted: str) -> Path | None:
+    """The file of module `dotted` under `here` (`a/b.py` or `a/b/__init__.py`), or None."""
+    base = here.joinpath(*dotted.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imports(here: Path, text: bytes) -> set[Path]:
+    """Files of our modules that `text` imports: the module of every `from M import names`
+    (and each name that is itself a submodule of M) and of every `import M`."""
+    found: set[Path] = set()
+    for match in _FROM.finditer(text):
+        module = match.group(1).decode()
+        names = re.findall(rb"\w+", re.sub(rb"#[^\n]*", b"", match.group(2)))
+        for dotted in (module, *(f"{module}.{n.decode()}" for n in names)):
+            path = _module_file(here, dotted)
+            if path is not None:
+                found.add(path)
+    for match in _IMPORT.finditer(text):
+        path = _module_file(here, match.group(1).decode())
+        if path is not None:
+            found.add(path)
+    return found
+
+
+def kernel_sources() -> list[Path]:
+    """Every source numba's compiled code can depend on: the files of the `sffaudit` and
+    `simulator` packages that import numba, and, transitively, every module of ours they
+    import (a kernel freezes the values of globals it reads, wherever they are defined).
+    Sorted; found by scanning import statements, so an edit elsewhere (the CLI, the report)
+    keeps the cache."""
+    here = Path(__file__).resolve().parent.parent
+    todo = [
+        path
+        for root in _ROOTS
+        for path in sorted((here / root).rglob("*.py"))
+        if _USES_NUMBA.search(path.read_bytes())
+    ]
+    seen = set(todo)
+    while todo:
+        for dep in _imports(here, todo.pop().read_bytes()):
+            if dep not in seen:
+                seen.add(dep)
+                todo.append(dep)
+    return sorted(seen)
+
+
 def source_hash() -> str:
-    """SHA-256 (first 16 hex digits) over the relative path and bytes of every `.py` file of the
-    `sffaudit` and `simulator` packages, in sorted order."""
+    """SHA-256 (first 16 hex digits) over the relative path and bytes of every file of
+    `kernel_sources()`, in sorted order."""
     here = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
-    for root in _ROOTS:
-        for path in sorted((here / root).rglob("*.py")):
-            h.update(str(path.relative_to(here)).encode())
-            h.update(b"\0")
-            h.update(path.read_bytes())
-            h.update(b"\0")
+    for path in kernel_sources():
+        h.update(str(path.relative_to(here)).encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+        h.update(b"\0")
     return h.hexdigest()[:16]
 
 

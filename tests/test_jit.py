@@ -1,5 +1,6 @@
-"""numba's cache folder follows the sources (`sffaudit.jit`): an edit anywhere gives a new folder,
-an inherited folder of other sources is replaced, and pruning never removes a folder in use."""
+"""numba's cache folder follows the sources compiled code can depend on (`sffaudit.jit`): an edit
+there gives a new folder, an edit elsewhere keeps it, an inherited folder of other sources is
+replaced, and pruning never removes a folder in use."""
 
 from __future__ import annotations
 
@@ -36,9 +37,22 @@ def test_hash_changes_with_any_source(tmp_path, monkeypatch):
     assert old in text
     names.write_bytes(text.replace(old, new))
     changed = jit.source_hash()
+    cli = tmp_path / "sffaudit" / "cli.py"
+    cli.write_bytes(cli.read_bytes() + b"\n# an edit no kernel depends on\n")
+    after_cli_edit = jit.source_hash()
     monkeypatch.undo()
     assert same == jit.source_hash()
     assert changed != same
+    assert after_cli_edit == changed
+
+
+def test_kernel_sources_hold_every_numba_module_and_what_it_imports():
+    root = Path(jit.__file__).resolve().parent.parent
+    sources = {p.relative_to(root).as_posix() for p in jit.kernel_sources()}
+    assert "simulator/step.py" in sources  # imports numba
+    assert "simulator/driver/params.py" in sources  # constants the driver kernels freeze
+    assert "sffaudit/log/names.py" in sources
+    assert "sffaudit/cli.py" not in sources and "sffaudit/report/html_report.py" not in sources
 
 
 def test_child_with_a_foreign_inherited_folder_gets_its_own(tmp_path):
