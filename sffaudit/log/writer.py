@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -25,6 +26,7 @@ from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from google.protobuf.message import Message as ProtoMessage
 
 from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit.interrupt import StopRequest, deferred_sigint
 from sffaudit.log import codec
 from sffaudit.log.mcap_fast import McapWriter
 from sffaudit.log.roadmap import RoadMap
@@ -112,7 +114,9 @@ class RunWriter:
     callers can check `writer.viz` to skip building scene messages. `chunk_size` [bytes] is the
     uncompressed size at which a chunk is compressed and written (what a hard kill can lose).
     Use as a context manager: an exception or Ctrl-C inside `with` closes the file with
-    `interrupted=True` and re-raises.
+    `interrupted=True` and re-raises. Inside `with`, a first Ctrl-C is deferred
+    (`sffaudit.interrupt`) and raised as `KeyboardInterrupt` at the start of the next write, so a
+    step is never half written.
     """
 
     def __init__(
@@ -130,6 +134,8 @@ class RunWriter:
         self.steps_written = 0
         self._closed = False
         self._last_step: int | None = None
+        self._sigint: AbstractContextManager[StopRequest] | None = None
+        self._stop: StopRequest | None = None
         if meta.schema_version != SCHEMA_VERSION:
             raise ConfigError(
                 f"RunMeta.schema_version is {meta.schema_version}, but this sffaudit writes "
@@ -213,6 +219,7 @@ class RunWriter:
         leaves nothing in the file.
         """
         self._check_open()
+        self._raise_if_interrupted()
         step = int(step)
         if self._last_step is not None and step <= self._last_step:
             raise ValueError(f"step {step} does not follow step {self._last_step}")
@@ -248,6 +255,12 @@ class RunWriter:
         if self._closed:
             raise ValueError(f"RunWriter for {self.path} is closed")
 
+    def _raise_if_interrupted(self) -> None:
+        """Raise the Ctrl-C deferred since the last write (see the class docstring)."""
+        if self._stop is not None and self._stop.requested:
+            self._stop.requested = False
+            raise KeyboardInterrupt
+
     # ------------------------------------------------------------------ closing
     def close(self, interrupted: bool = False, reason: str = "") -> None:
         """Write metadata `run_end` and the summary, then close the file. Idempotent."""
@@ -266,6 +279,8 @@ class RunWriter:
             self._file.close()
 
     def __enter__(self) -> RunWriter:
+        self._sigint = deferred_sigint()
+        self._stop = self._sigint.__enter__()
         return self
 
     def __exit__(
@@ -274,7 +289,12 @@ class RunWriter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if exc is None:
-            self.close()
-        else:
-            self.close(interrupted=True, reason=repr(exc))
+        try:
+            if exc is None:
+                self.close()
+            else:
+                self.close(interrupted=True, reason=repr(exc))
+        finally:
+            if self._sigint is not None:
+                self._sigint.__exit__(None, None, None)
+                self._sigint = self._stop = None
