@@ -1,7 +1,9 @@
-"""Provenance of a run or report: package versions and the git commit of this code.
+"""Provenance of a run or report: package versions and the version of this code.
 
 Both are fixed for a given installation and checkout, so logs stay byte-identical for the same
-seed and code.
+seed and code. From a git checkout the code version is the commit (`git_commit`); from an
+installed release (a wheel, `pip install .`) it says so: "release 0.1.0 (installed, no git
+checkout)".
 """
 
 from __future__ import annotations
@@ -26,24 +28,41 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _git(here: Path, *args: str) -> str | None:
+    """stdout of `git ARGS` run in `here`, or None when git fails or is absent."""
+    try:
+        done = subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def _release() -> str:
+    """The code version when this package is not a git checkout: its release number, and
+    whether it is an installed copy (in site-packages) or a bare source tree."""
+    try:
+        version = metadata.version("sffaudit")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    parts = Path(__file__).resolve().parts
+    where = "installed" if {"site-packages", "dist-packages"} & set(parts) else "source tree"
+    return f"release {version} ({where}, no git checkout)"
+
+
 @cache
 def git_commit() -> str:
-    """HEAD of the checkout this package runs from, with '+dirty' if it has local changes;
-    'unknown' outside a git checkout."""
+    """HEAD of the git checkout this package runs from, with '+dirty' if it has local changes;
+    outside a checkout of this project, e.g. `release 0.1.0 (installed, no git checkout)`.
+
+    A checkout counts only when its top level is the folder holding this package, so a copy
+    installed into a virtual environment that happens to live inside some git work tree is
+    not given that tree's commit."""
     here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-        if head.returncode != 0:
-            return "unknown"
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    top = _git(here, "rev-parse", "--show-toplevel")
+    if top is None or Path(top).resolve() != here.parent:
+        return _release()
+    head = _git(here, "rev-parse", "HEAD")
+    if not head:
+        return _release()
+    dirty = _git(here, "status", "--porcelain", "--untracked-files=no")
+    return head + ("+dirty" if dirty else "")

@@ -17,6 +17,7 @@ from sffaudit.interrupt import deferred_sigint
 from sffaudit.log import SCHEMA_VERSION, EventKind, RunMeta
 from sffaudit.log.writer import RunWriter
 from sffaudit.policies import make_policy
+from sffaudit.progress import COMPILE_NOTICE, compile_seconds
 from sffaudit.provenance import git_commit, package_versions
 
 ProgressFn = Callable[[int, int], None]
@@ -25,7 +26,10 @@ ProgressFn = Callable[[int, int], None]
 @dataclass(frozen=True)
 class RecordSummary:
     """What a recording did. `collision_step` is the step of the ego's collision (None if none);
-    `steps_per_s` is wall-clock throughput of simulate + decide + write."""
+    `wall_s` is the whole loop's wall-clock time; `timed_steps` steps took `timed_s` [s]: every
+    step after the first (whose calls load the numba kernels from the cache, or compile them),
+    less the time numba spent preparing kernels during them (one first called later), so
+    `steps_per_s` is the throughput of simulate + decide + write without compile time."""
 
     path: Path
     policy: str
@@ -37,10 +41,16 @@ class RecordSummary:
     interrupted: bool
     wall_s: float
     extra: Mapping[str, Any] = field(default_factory=dict)
+    timed_steps: int | None = None
+    timed_s: float | None = None
 
     @property
     def steps_per_s(self) -> float:
-        return self.steps / self.wall_s if self.wall_s > 0 else float("inf")
+        """Steps per second after the first step (the whole run when it is a single step)."""
+        steps, wall = self.steps, self.wall_s
+        if self.timed_steps and self.timed_s is not None:
+            steps, wall = self.timed_steps, self.timed_s
+        return steps / wall if wall > 0 else float("inf")
 
     def one_line(self) -> str:
         coll = (
@@ -74,12 +84,15 @@ def record_run(
     force: bool = False,
     policy_params: Mapping[str, Any] | None = None,
     progress: ProgressFn | None = None,
+    notice: Callable[[str], None] | None = None,
 ) -> RecordSummary:
     """Simulate `steps` steps (or until the ego collides) and write the MCAP log to `out_path`.
 
     Step k's row holds the state at t = k * dt and the ego decision taken on it; events of the
     transition k -> k+1 are logged at step k+1. Raises `OutputExistsError` if the file exists and
-    not `force`, `ConfigError` for an unknown policy or aggression level.
+    not `force`, `ConfigError` for an unknown policy or aggression level. `notice`, when given, is
+    called with `COMPILE_NOTICE` once the arguments are checked, before the world is built: the
+    caller passes it on a first run (numba's cache empty, `sffaudit.progress.kernels_cold`).
     """
     from simulator.world import World
 
@@ -91,6 +104,8 @@ def record_run(
     params = dict(policy_params or {})
     ego_policy = make_policy(policy, **params)
     config = scenario_config(aggression, n_npcs=n_npcs)
+    if notice is not None:
+        notice(COMPILE_NOTICE)
     world = World(config)
     obs = world.reset(seed)
     ego_policy.reset(obs)
@@ -112,7 +127,9 @@ def record_run(
     arrivals = 0
     collision_step: int | None = None
     events: list = []
+    compiled_s = compile_seconds()
     start = time.perf_counter()
+    timed_from: float | None = None  # after step 0, whose calls load or compile the kernels
     k = 0
     with (
         deferred_sigint() as stop,
@@ -124,6 +141,8 @@ def record_run(
                 # Ctrl-C: raised here, between steps, so the writer closes the file as
                 # interrupted and the caller sees the KeyboardInterrupt.
                 raise KeyboardInterrupt
+            if k == 1:
+                timed_from, compiled_s = time.perf_counter(), compile_seconds()
             decision = ego_policy.decide(obs)
             writer.write_step(k, obs.t_s, obs.states, obs.lights, decision, events)
             if scene is not None:
@@ -144,7 +163,9 @@ def record_run(
                 k += 1
                 break
         steps_done = k + 1
-    wall_s = time.perf_counter() - start
+    end = time.perf_counter()
+    wall_s = end - start
+    compiling_s = compile_seconds() - compiled_s
     return RecordSummary(
         path=out_path,
         policy=policy,
@@ -155,6 +176,8 @@ def record_run(
         collision_step=collision_step,
         interrupted=False,
         wall_s=wall_s,
+        timed_steps=steps_done - 1 if timed_from is not None else None,
+        timed_s=end - timed_from - compiling_s if timed_from is not None else None,
     )
 
 

@@ -37,7 +37,7 @@ def test_hash_changes_with_any_source(tmp_path, monkeypatch):
     assert old in text
     names.write_bytes(text.replace(old, new))
     changed = jit.source_hash()
-    cli = tmp_path / "sffaudit" / "cli.py"
+    cli = tmp_path / "sffaudit" / "cli" / "__init__.py"
     cli.write_bytes(cli.read_bytes() + b"\n# an edit no kernel depends on\n")
     after_cli_edit = jit.source_hash()
     monkeypatch.undo()
@@ -52,7 +52,8 @@ def test_kernel_sources_hold_every_numba_module_and_what_it_imports():
     assert "simulator/step.py" in sources  # imports numba
     assert "simulator/driver/params.py" in sources  # constants the driver kernels freeze
     assert "sffaudit/log/names.py" in sources
-    assert "sffaudit/cli.py" not in sources and "sffaudit/report/html_report.py" not in sources
+    assert "sffaudit/cli/__init__.py" not in sources
+    assert "sffaudit/report/html_report.py" not in sources
 
 
 def test_child_with_a_foreign_inherited_folder_gets_its_own(tmp_path):

@@ -76,19 +76,26 @@ def _geometric_fault(series: StateSeries, row: int, col_a: int, col_b: int, cls:
 def _first_violation(
     pairs: pd.DataFrame, actor: int, other: int, lo: int, hi: int, tol: float
 ) -> Violation:
-    """First step in [lo, hi] where `actor` violated its constraint against `other`."""
+    """First step in [lo, hi] where `actor` violated its constraint against `other` (the
+    `violation_a` / `violation_b` columns of `sff_replay.mark_violations`; without them, a
+    margin below -tol); min_margin over the window's steps."""
     if pairs.empty:
         return Violation(first_step=None, min_margin=0.0, steps=0)
     a_is = (pairs["a_id"] == actor) & (pairs["b_id"] == other)
     b_is = (pairs["b_id"] == actor) & (pairs["a_id"] == other)
     win = (pairs["step"] >= lo) & (pairs["step"] <= hi)
-    margins = pd.concat(
-        [
-            pairs.loc[a_is & win, ["step", "margin_a"]].rename(columns={"margin_a": "m"}),
-            pairs.loc[b_is & win, ["step", "margin_b"]].rename(columns={"margin_b": "m"}),
-        ]
-    ).sort_values("step")
-    bad = margins[margins["m"] < -tol]
+    parts = []
+    for mask, side in ((a_is, "a"), (b_is, "b")):
+        part = pairs.loc[mask & win, ["step", f"margin_{side}"]].rename(
+            columns={f"margin_{side}": "m"}
+        )
+        flag = f"violation_{side}"
+        part["bad"] = (
+            pairs.loc[mask & win, flag].astype(bool) if flag in pairs else part["m"] < -tol
+        )
+        parts.append(part)
+    margins = pd.concat(parts).sort_values("step")
+    bad = margins[margins["bad"]]
     if bad.empty:
         return Violation(
             first_step=None,

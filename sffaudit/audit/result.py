@@ -28,7 +28,10 @@ class AuditConfig:
     blame analysis looks [s]. hard_brake_mps2: threshold of a hard brake (decel below minus this).
     top_k: number of highest-potential moments in the trace. consistency_tol: relative/absolute
     tolerance for online-vs-recomputed decision terms. rss: whether to recompute RSS per step.
-    violation_tol [m^2]: a constraint margin below minus this counts as a violation.
+    violation_tol [m^2] and rise_tol_m2s [m^2 s]: a constraint violation is a margin below
+    -violation_tol together with a rise of the exact potential to the next step of more than
+    rise_tol_m2s * (1 + rho) (`sff_replay.mark_violations`). sff_integration: "exact"
+    (continuous time, the default) or "grid" (slice sum, a fast approximation).
     """
 
     claimed_sets: str = "procedure"
@@ -41,6 +44,8 @@ class AuditConfig:
     rss: bool = True
     ttc_horizon_s: float = 10.0
     violation_tol: float = 1e-3
+    rise_tol_m2s: float = 1e-6
+    sff_integration: str = "exact"
 
     def __post_init__(self) -> None:
         if self.claimed_sets not in ("procedure", "predictor"):

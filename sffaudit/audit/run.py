@@ -19,7 +19,7 @@ from sffaudit.audit.consistency import check_consistency
 from sffaudit.audit.geometry import ego_ttc
 from sffaudit.audit.moments import select_moments
 from sffaudit.audit.result import AuditConfig, AuditResult
-from sffaudit.audit.sff_replay import ego_view, recompute_pairs
+from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
 from sffaudit.audit.summary import build_summary
 from sffaudit.audit.triggers import detect_triggers
 from sffaudit.log import read
@@ -110,7 +110,10 @@ def _log_events(log: RunLog) -> list[AuditEvent]:
 
 def sff_config_for(config: AuditConfig) -> SffConfig:
     """The SFF parameters the audit recomputes with."""
-    return SffConfig(procedure=config.sff_procedure)  # type: ignore[arg-type]
+    return SffConfig(
+        procedure=config.sff_procedure,  # type: ignore[arg-type]
+        integration=config.sff_integration,  # type: ignore[arg-type]
+    )
 
 
 def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
@@ -136,12 +139,18 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         from sffaudit.audit.predictor_claims import recompute_pairs_predictor
 
         pairs, any_max = recompute_pairs_predictor(log, sff_config, config.predictor_path)
+        rise_tol = None  # learned claims: no exact potential to test a rise on
+        pruning: dict[str, int] = {}
     else:
-        pairs, any_max = recompute_pairs(series, log.road_map, log.meta.specs, sff_config)
+        pairs, any_max, pruning = recompute_pairs(
+            series, log.road_map, log.meta.specs, sff_config
+        )
+        rise_tol = config.rise_tol_m2s
+    pairs = mark_violations(pairs, series, config.violation_tol, rise_tol)
     lap("sff")
     steps = pd.DataFrame({"step": series.steps, "t_s": series.t_s})
     steps = pd.concat([steps, _ego_kinematics(log, ego_col)], axis=1)
-    steps = pd.concat([steps, ego_view(pairs, series, ego_id, config.violation_tol)], axis=1)
+    steps = pd.concat([steps, ego_view(pairs, series, ego_id)], axis=1)
     steps["any_max_rho"] = any_max
     if ego_col >= 0:
         ttc, ttc_actor = ego_ttc(series, ego_col, config.ttc_horizon_s)
@@ -216,7 +225,9 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         hard_brake_mps2=config.hard_brake_mps2,
     )
     lap("metrics_moments")
-    summary = build_summary(log, config, sff_config, metrics, collisions, consistency, timings)
+    summary = build_summary(
+        log, config, sff_config, metrics, collisions, consistency, timings, pruning
+    )
     return AuditResult(
         log=log,
         config=config,

@@ -42,9 +42,10 @@ def recompute_pairs(
     road_map: RoadMap,
     specs: Mapping[int, VehicleSpec],
     config: SffConfig,
-) -> tuple[pd.DataFrame, np.ndarray]:
-    """Every pair-step with rho > 0 (with forces and margins) and the per-row max rho (T,);
-    specs: the log's vehicle specs by kind (`RunMeta.specs`)."""
+) -> tuple[pd.DataFrame, np.ndarray, dict[str, int]]:
+    """Every pair-step with rho > 0 (with forces and margins), the per-row max rho (T,) and the
+    pruning counts (`AuditPairs.pruning`); specs: the log's vehicle specs by kind
+    (`RunMeta.specs`)."""
     brake_by, wheel_by = spec_tables(specs, series.kind[series.valid])
     res = audit_pairs(
         series,
@@ -57,15 +58,72 @@ def recompute_pairs(
     pairs = pd.DataFrame(res.columns)
     row_of = np.searchsorted(series.steps, pairs["step"].to_numpy())
     pairs.insert(1, "t_s", series.t_s[row_of])
-    return pairs, res.step_max_rho
+    return pairs, res.step_max_rho, dict(res.pruning)
+
+
+def mark_violations(
+    pairs: pd.DataFrame, series: StateSeries, margin_tol: float, rise_tol: float | None
+) -> pd.DataFrame:
+    """`pairs` with `rho_next` (the pair's rho at the next row of the series [m^2 s]: 0 when
+    both actors are still there and the pair has no row, NaN when one is gone or at the last
+    row), `rho_rise` = rho_next - rho, and `violation_a` / `violation_b`.
+
+    Actor a (b) violates its constraint against b (a) on the rows of an EPISODE (consecutive
+    rows of the pair with margin < -margin_tol [m^2]) in which the exact potential rose, at
+    some row, by more than rise_tol [m^2 s] * (1 + rho). Under exact execution of both
+    procedures the exact potential cannot rise, so a flagged violation is never a quadrature
+    artefact; an episode is judged as a whole, so a rise at some of its rows does not split
+    one violation into many. rise_tol None: the margin alone decides (claims whose potential is
+    not exact, e.g. the predictor's)."""
+    out = pairs.copy()
+    n = len(out)
+    rho = out["rho"].to_numpy(dtype=np.float64)
+    rows = np.searchsorted(series.steps, out["step"].to_numpy()).astype(np.int64)
+    a_id = out["a_id"].to_numpy(dtype=np.int64)
+    b_id = out["b_id"].to_numpy(dtype=np.int64)
+    rho_next = np.full(n, np.nan)
+    if n:
+        nxt = pd.Series(rho, index=pd.MultiIndex.from_arrays([rows, a_id, b_id]))
+        found = nxt.reindex(pd.MultiIndex.from_arrays([rows + 1, a_id, b_id])).to_numpy()
+        r1 = np.minimum(rows + 1, series.n_steps - 1)
+        ca = np.searchsorted(series.ids, a_id)
+        cb = np.searchsorted(series.ids, b_id)
+        both = (rows + 1 < series.n_steps) & series.valid[r1, ca] & series.valid[r1, cb]
+        rho_next = np.where(both, np.nan_to_num(found, nan=0.0), np.nan)
+    out["rho_next"] = rho_next
+    out["rho_rise"] = rho_next - rho
+    if rise_tol is None:
+        rose = np.ones(n, dtype=bool)
+    else:
+        rose = np.nan_to_num(out["rho_rise"].to_numpy(), nan=-np.inf) > rise_tol * (1.0 + rho)
+    order = np.lexsort((rows, b_id, a_id))
+    for side in ("a", "b"):
+        margin = out[f"margin_{side}"].to_numpy(dtype=np.float64)
+        bad = np.nan_to_num(margin, nan=np.inf) < -margin_tol
+        # episodes: runs of bad rows, consecutive in time, of one pair
+        o_bad, o_rows = bad[order], rows[order]
+        same = np.zeros(n, dtype=bool)
+        same[1:] = (
+            (a_id[order][1:] == a_id[order][:-1])
+            & (b_id[order][1:] == b_id[order][:-1])
+            & (o_rows[1:] == o_rows[:-1] + 1)
+            & o_bad[:-1]
+        )
+        episode = np.cumsum(~same)
+        confirmed = np.zeros(int(episode.max()) + 1 if n else 1, dtype=bool)
+        np.logical_or.at(confirmed, episode, o_bad & rose[order])
+        flag = np.zeros(n, dtype=bool)
+        flag[order] = o_bad & confirmed[episode]
+        out[f"violation_{side}"] = flag
+    return out
 
 
 def ego_view(
-    pairs: pd.DataFrame, series: StateSeries, ego_id: int, violation_tol: float = 1e-3
+    pairs: pd.DataFrame, series: StateSeries, ego_id: int
 ) -> pd.DataFrame:
     """Per row of the series: the ego's max rho and the actor behind it, its force, the ego's
-    minimum constraint margin and whether it violated the constraint (margin < -violation_tol
-    [m^2]; the tolerance absorbs round-off of a standing actor's near-zero margins)."""
+    minimum constraint margin and whether it violated the constraint against any actor (the
+    `violation_a` / `violation_b` columns of `mark_violations`)."""
     T = series.n_steps
     out = {
         "ego_max_rho": np.zeros(T),
@@ -92,6 +150,7 @@ def ego_view(
     a_side = is_a[sel]
     other = np.where(a_side, p["b_id"], p["a_id"])
     margin = np.where(a_side, p["margin_a"], p["margin_b"])
+    violated = np.where(a_side, p["violation_a"], p["violation_b"]).astype(bool)
     fx = -np.where(a_side, p["grad_a_px"], p["grad_b_px"])
     fy = -np.where(a_side, p["grad_a_py"], p["grad_b_py"])
     rows = np.searchsorted(series.steps, p["step"].to_numpy())
@@ -107,7 +166,7 @@ def ego_view(
     out["ego_force_px"][r] = fx[best]
     out["ego_force_py"][r] = fy[best]
     np.minimum.at(out["ego_min_margin"], rows, np.nan_to_num(margin, nan=np.inf))
-    out["ego_violation"] = out["ego_min_margin"] < -violation_tol
+    np.logical_or.at(out["ego_violation"], rows, violated)
     out["ego_min_margin"][~np.isfinite(out["ego_min_margin"])] = np.nan
     return pd.DataFrame(out)
 

@@ -24,9 +24,11 @@ def build_summary(
     collisions: Sequence[Collision],
     consistency: Mapping[str, Any],
     timings_s: Mapping[str, float],
+    pair_pruning: Mapping[str, int] | None = None,
 ) -> dict[str, Any]:
     """A JSON-able dict; every number traces back to the log (SHA-256), the configuration and
-    the code version."""
+    the code version. pair_pruning: how many pair-steps the SFF recomputation skipped and by
+    which sound bound (`sff.AuditPairs.pruning`; empty for predictor claims)."""
     meta = log.meta
     at_fault = Counter(x for c in collisions for x in c.at_fault)
     planned = int(meta.steps_planned)
@@ -60,6 +62,15 @@ def build_summary(
         },
         "audit_config": dataclasses.asdict(config),
         "sff_config": dataclasses.asdict(sff_config),
+        "sff_pairs": {
+            **{k: int(v) for k, v in (pair_pruning or {}).items()},
+            "bounds": {
+                "pruned_reach_discs": "centres farther apart than both reach radii (stopping "
+                "arc length + 2 |lateral offset| + half diagonal + 0.5 m slack each)",
+                "pruned_reach_window": "stopping reaches within the window cannot close the "
+                "gap between the bounding circles",
+            },
+        },
         "metrics": {name: m.to_dict() for name, m in metrics.items()},
         "collisions": [
             {

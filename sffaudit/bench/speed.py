@@ -161,13 +161,22 @@ def run_speed_bench(
         result = audit(run_log, AuditConfig())
         audit_s = time.perf_counter() - t0
         add(
-            "audit a log (SFF with forces, RSS, blame)",
+            "audit a log (exact SFF potentials with forces, RSS, blame)",
             f"{audit_s:.3f} s",
             f"{run_log.states.n_steps / audit_s:,.0f} steps/s "
             f"vs recording {auto.steps_per_s:,.0f} steps/s",
         )
         for stage, secs in result.timings_s.items():
             add(f"  audit stage: {stage}", f"{secs:.3f} s")
+        t0 = time.perf_counter()
+        grid = audit(run_log, AuditConfig(sff_integration="grid"))
+        grid_s = time.perf_counter() - t0
+        add(
+            "audit a log, grid potentials (approximation)",
+            f"{grid_s:.3f} s",
+            f"SFF stage {grid.timings_s['sff']:.3f} s vs exact {result.timings_s['sff']:.3f} s "
+            f"(default)",
+        )
         t0 = time.perf_counter()
         write_report(result, Path(tmp) / "report", rrd=True)
         add("write report (html, parquet, rrd)", f"{time.perf_counter() - t0:.3f} s")
@@ -184,7 +193,7 @@ def run_speed_bench(
     sumo = sumo_steps_per_second(steps)
     sumo_fcd = sumo_steps_per_second(steps, fcd=True)
     if sumo is None:
-        add("SUMO", "not installed", "pip install -e .[peers]")
+        add("SUMO", "not installed", "pip install 'sffaudit[peers]'")
     else:
         add(
             "SUMO 3x3 grid, collision checks",
@@ -203,7 +212,7 @@ def run_speed_bench(
     echo("measuring highway-env ...")
     hw = highway_env_steps_per_second(60)
     if hw is None:
-        add("highway-env", "not installed", "pip install -e .[peers]")
+        add("highway-env", "not installed", "pip install 'sffaudit[peers]'")
     else:
         add("highway-env highway-v0, 50 vehicles", f"{hw:,.1f} steps/s")
         add("ratio ours (with recording) / highway-env", f"{rec_sps / hw:,.0f}x")

@@ -1,8 +1,11 @@
-"""info(path): what a recording holds, cheaply (from the MCAP summary section when present)."""
+"""info(path): what a recording holds, cheaply (from the MCAP summary section when present);
+`rounded` and `summary_rows` turn it into clean JSON and a human-readable table."""
 
 from __future__ import annotations
 
+import math
 import struct
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +16,65 @@ from sffaudit.errors import InputFileError, LogFormatError
 from sffaudit.log import reader
 from sffaudit.log.types import RunMeta
 from sffaudit.log.writer import RUN_END_METADATA, RUN_METADATA, STATE_TOPIC
+
+
+def scenario_name(source: str, scenario: Mapping[str, Any]) -> str:
+    """A short name of the scenario a log records: its "name" when it has one, else a
+    description (our town with N NPCs, or the SUMO files a drive came from)."""
+    if scenario.get("name"):
+        return str(scenario["name"])
+    if source == "sumo" or "fcd" in scenario:
+        return f"SUMO drive {scenario.get('fcd', '?')} on {scenario.get('net', '?')}"
+    if "town" in scenario:
+        return f"sffaudit town, {scenario.get('n_npcs', '?')} NPCs"
+    return source or "unknown"
+
+
+def _level_name(aggression: Any) -> Any:
+    """The aggression level's name (the scenario stores the level with its parameters)."""
+    if isinstance(aggression, Mapping):
+        return aggression.get("name")
+    return aggression
+
+
+def rounded(value: Any, digits: int = 12) -> Any:
+    """`value` with every float rounded to `digits` significant digits (0.009000000000000001
+    becomes 0.009) and non-finite floats as None, so that it dumps as clean JSON."""
+    if isinstance(value, float):
+        return float(f"{value:.{digits}g}") if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: rounded(v, digits) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [rounded(v, digits) for v in value]
+    return value
+
+
+def summary_rows(described: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """(field, value) rows of an `info` description for people: sizes in MB, durations in s,
+    the run's state in words."""
+    d = described
+    if d.get("interrupted"):
+        state = "interrupted (closed cleanly)"
+    elif d.get("truncated"):
+        state = "truncated (read up to its last whole chunk)"
+    else:
+        state = "complete" if d.get("complete") else "incomplete (no run_end record)"
+    aggression = d.get("aggression")
+    return [
+        ("file", str(d.get("path"))),
+        ("size", f"{d.get('size_bytes', 0) / 1e6:.1f} MB"),
+        ("source", str(d.get("source"))),
+        ("scenario", str(d.get("scenario"))),
+        ("aggression", str(_level_name(aggression)) if aggression is not None else "-"),
+        ("policy", str(d.get("policy"))),
+        ("seed", str(d.get("seed"))),
+        ("steps", f"{d.get('steps', 0):,}"),
+        ("duration", f"{d.get('duration_s', 0.0):.2f} s (dt {d.get('dt_s', 0.0):g} s)"),
+        ("ego id", str(d.get("ego_id"))),
+        ("state", state),
+        ("code version", str(d.get("git_commit"))),
+        ("schema version", str(d.get("schema_version"))),
+    ]
 
 
 def _describe(
@@ -34,7 +96,7 @@ def _describe(
         "steps": channels.get(STATE_TOPIC, {}).get("messages", 0),
         "duration_s": duration_s,
         "dt_s": meta.dt_s,
-        "scenario": scenario.get("name"),
+        "scenario": scenario_name(meta.source, scenario),
         "aggression": scenario.get("aggression"),
         "policy": meta.policy,
         "seed": meta.seed,

@@ -160,6 +160,7 @@ def predictor_claims(
         t_s=t_s, center=np.stack([cx, cy], -1), yaw=cyaw, half_len=rows.half_len,
         half_wid=rows.half_wid, stop_t_s=stop_t, end_t_s=own_end, reach_m=reach, aabb=aabb,
         ids=rows_states.id, rows=rows, k0=k0, t0_s=float(t0_s), config=config, lanes=None,
+        sampled=True,
     )
     return ModeClaims(claims=claims, actor_row=actor_row, mode=mode, prob=probs.reshape(-1))
 

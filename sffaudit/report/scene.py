@@ -82,7 +82,7 @@ def claimed_outlines(
     )
     out: dict[int, list[np.ndarray]] = {}
     for j, row in enumerate(rows):
-        geom = claims.union(j)
+        geom = claims.swept(j)
         polys = getattr(geom, "geoms", [geom])
         out[row] = [np.asarray(g.exterior.coords) for g in polys if not g.is_empty]
     return out

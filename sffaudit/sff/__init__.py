@@ -4,7 +4,8 @@ the SFF constraint. Pure functions over numpy arrays and torch tensors, no I/O.
 Entry points: `claimed_sets` -> `Claims`; `candidate_pairs`, `potential` (exact); `force`
 (exact rho + smooth-potential gradients); `constraint_margin`; `dynamics`; `audit_pairs`
 (batched over the steps of a log); `ego_rho_for_accels` (the policy's fast path) and
-`ego_rho_for_rows` (the same for rows of the full states). Build a `LaneTable` once per map
+`ego_rho_for_rows` (the same for rows of the full states); `box_pair_potential` (the exact
+potential of two boxes, continuous time). Build a `LaneTable` once per map
 with `build_lane_table` and pass it where a road map is expected.
 """
 
@@ -18,6 +19,7 @@ from sffaudit.sff.constraint import (
     rho_dot_control_gradient,
 )
 from sffaudit.sff.dynamics import control_jacobian, dynamics, steer_for_curvature
+from sffaudit.sff.exact import box_pair_potential
 from sffaudit.sff.fast import ego_rho_for_accels, ego_rho_for_rows
 from sffaudit.sff.force import force, smooth_potential
 from sffaudit.sff.lanes import LaneTable, build_lane_table
@@ -29,6 +31,7 @@ __all__ = [
     "LaneTable",
     "SffConfig",
     "audit_pairs",
+    "box_pair_potential",
     "build_lane_table",
     "candidate_pairs",
     "claimed_sets",

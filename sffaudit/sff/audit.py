@@ -1,8 +1,15 @@
 """Batched-over-steps potentials and forces for the offline audit.
 
-`audit_pairs` runs the numba kernels (`sff.kernels`: row frames, per-step broad phase, exact
-pass with poses only for each pair's own slices, smooth slice selection) and torch autograd on
-the smooth potential for the pair-steps with rho > 0.
+`audit_pairs` runs the numba kernels (`sff.kernels`: row frames, per-step broad phase on the
+sound reach bound, the potential in continuous time (`kernels.exact`) or on the slice grid
+(`kernels.potential.pair_rho`), smooth slice selection) and torch autograd on the smooth
+potential for the pair-steps with rho > 0.
+
+Pruning is sound, never by a radius: a pair-step is skipped only when the centres are farther
+apart than both reach radii (stopping arc length + twice the lateral offset + half diagonal,
+`kernels.claims.rows_core`) plus `REACH_SLACK_M` each, so no footprint of one claim can meet one
+of the other; the exact kernel then skips, without clipping, the pairs whose continuous-time
+reach bound over the window proves the same. `AuditPairs.pruning` counts both.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from sffaudit.sff.claims import check_procedure_inputs, end_time, first_slice, n
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.constraint import constraint_margin, procedure_control
 from sffaudit.sff.kernels.claims import lane_args
-from sffaudit.sff.kernels.pairs import broad_phase
+from sffaudit.sff.kernels.exact import cannot_meet, exact_pair_rho
+from sffaudit.sff.kernels.pairs import REACH_SLACK_M, broad_phase
 from sffaudit.sff.kernels.potential import pair_rho
 from sffaudit.sff.lanes import LaneTable, as_lane_table
 from sffaudit.sff.procedure import ProcedureRows, build_rows
@@ -36,13 +44,17 @@ class AuditPairs:
     columns: flat (R,) arrays `step`, `a_id`, `b_id`, `rho` [m^2 s], `grad_a_px`, `grad_a_py`,
     `grad_a_yaw`, `grad_a_v` (and `grad_b_*`) d rho_eps / d x, `margin_a`, `margin_b` [m^2]
     (NaN without forces), `dist_m` centre distance; `step_max_rho` (T,) max rho per step of
-    `steps` (T,), `n_candidates` pair-steps that reached the exact clip.
+    `steps` (T,), `n_candidates` pair-steps that passed the broad phase; `pruning` counts of
+    pair-steps: `pair_steps` (every pair of valid actors at every step), `pruned_reach_discs`
+    (centres farther apart than both reach radii), `pruned_reach_window` (the exact kernel's
+    continuous-time reach bound), `evaluated` (integrated), `positive` (rho > 0).
     """
 
     columns: dict[str, np.ndarray]
     steps: np.ndarray
     step_max_rho: np.ndarray
     n_candidates: int
+    pruning: dict[str, int]
 
 
 def _by_kind(table: Mapping[int, float], kind: np.ndarray, name: str) -> np.ndarray:
@@ -61,9 +73,9 @@ def audit_pairs(
     brake_mps2_by_kind: Mapping[int, float], wheelbase_by_kind: Mapping[int, float],
     steps: slice | None = None, with_force: bool = True,
 ) -> AuditPairs:
-    """rho for every pair of valid actors within prune_radius_m at every step (spacetime mode),
-    forces and constraint margins for the pair-steps with rho > 0. Reaction time
-    config.reaction_s for everyone; the log's accel/steer are each actor's control u."""
+    """rho for every pair of valid actors at every step (spacetime mode; pruned only by the
+    sound reach bound), forces and constraint margins for the pair-steps with rho > 0. Reaction
+    time config.reaction_s for everyone; the log's accel/steer are each actor's control u."""
     return _audit(series, road_map, config, brake_mps2_by_kind, wheelbase_by_kind, steps,
                   with_force)
 
@@ -98,9 +110,19 @@ def _audit(
     )
     grid = np.full(valid.shape, -1, dtype=np.int64)
     grid[tt, nn] = np.arange(tt.shape[0])
-    ra, rb = broad_phase(grid, rows.x, rows.y, rows.reach_m, config.prune_radius_m**2)
-    rho, _ = _exact(rows, lanes, config, ra, rb)
+    # Sound broad phase: reach discs (padded by the frames' slack), no radius.
+    ra, rb = broad_phase(grid, rows.x, rows.y, rows.reach_m + REACH_SLACK_M, np.inf)
+    rho, n_window = _potential(rows, lanes, config, ra, rb)
+    n_valid = valid.sum(axis=1).astype(np.int64)
+    pair_steps = int((n_valid * (n_valid - 1) // 2).sum())
     hit = rho > 0
+    pruning = {
+        "pair_steps": pair_steps,
+        "pruned_reach_discs": pair_steps - int(ra.shape[0]),
+        "pruned_reach_window": n_window,
+        "evaluated": int(ra.shape[0]) - n_window,
+        "positive": int(hit.sum()),
+    }
     ra, rb, rho = ra[hit], rb[hit], rho[hit]
     ga = np.full((ra.shape[0], 4), np.nan)
     gb = np.full((ra.shape[0], 4), np.nan)
@@ -136,17 +158,25 @@ def _audit(
             cols[f"grad_{side}_{name}"] = g[:, c]
     cols["margin_a"], cols["margin_b"] = margin_a, margin_b
     cols["dist_m"] = np.hypot(rows.x[ra] - rows.x[rb], rows.y[ra] - rows.y[rb])
-    return AuditPairs(cols, series.steps[rows_t], step_max, int(hit.shape[0]))
+    return AuditPairs(cols, series.steps[rows_t], step_max, int(hit.shape[0]), pruning)
 
 
-def _exact(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: np.ndarray,
-           rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact spacetime rho of row pairs (possibly at different steps), numba: poses only for
-    the (pair, slice) cells visited, no (rows x slices) grid."""
+def _potential(rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ra: np.ndarray,
+               rb: np.ndarray) -> tuple[np.ndarray, int]:
+    """Spacetime rho (P,) [m^2 s] of row pairs (possibly at different steps) over the absolute
+    window [t0, t_end) (`claims.end_time`), and how many pairs the window's reach bound skipped
+    (0 on the grid). integration "exact": continuous time (`kernels.exact`); "grid": the sum
+    over the absolute slices k * dt_claim_s (poses only for each pair's own slices)."""
     if ra.shape[0] == 0:
-        return np.zeros(0), np.zeros(0, dtype=np.int64)
+        return np.zeros(0), 0
+    t0 = rows.t0_s[ra]
+    end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], t0, config)
+    kr, lt = rows.kernel_rows, lane_args(lanes)
+    if config.integration == "exact":
+        skipped = int(cannot_meet(kr, lt, ra, rb, t0, end, config.blend_m).sum())
+        rho, _ = exact_pair_rho(kr, lt, ra, rb, t0, end, config.blend_m, config.quad_rel_tol)
+        return rho, skipped
     dt = config.dt_claim_s
-    k0 = first_slice(rows.t0_s[ra], dt)
-    end = end_time(rows.stop_t_s[ra], rows.stop_t_s[rb], rows.t0_s[ra], config)
+    k0 = first_slice(t0, dt)
     count = n_slices(end, k0, dt)
-    return pair_rho(rows.kernel_rows, lane_args(lanes), ra, rb, k0, count, config.blend_m, dt)
+    return pair_rho(kr, lt, ra, rb, k0, count, config.blend_m, dt)[0], 0

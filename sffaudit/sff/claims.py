@@ -58,7 +58,9 @@ class Claims:
     of the margin-expanded box [m]; stop_t_s (N,) absolute standstill time [s]; end_t_s (N,) the
     actor's own last claimed instant (stop + tail, capped) [s]; reach_m (N,) radius around the
     current centre holding every footprint [m]; aabb (N, 4) xmin, ymin, xmax, ymax over the
-    actor's own slices [m]; ids (N,); rows: the procedure inputs; k0: index of t_s[0].
+    actor's own slices [m]; ids (N,); rows: the procedure inputs; k0: index of t_s[0];
+    sampled: the slices are all that is known of the claim (learned claims: the exact
+    continuous-time potential does not apply, `potential` sums the grid).
     """
 
     t_s: np.ndarray
@@ -76,6 +78,7 @@ class Claims:
     t0_s: float
     config: SffConfig
     lanes: LaneTable | None
+    sampled: bool = False
 
     @property
     def n(self) -> int:
@@ -94,9 +97,26 @@ class Claims:
         )
         return list(shapely.polygons(c))
 
-    def union(self, i: int, until_s: float | None = None) -> BaseGeometry:
-        """Union over time of actor row i's footprints (the spatial claimed set)."""
-        return shapely.union_all(self.polygons(i, until_s))
+    def swept(self, i: int, until_s: float | None = None) -> BaseGeometry:
+        """The set actor row i's footprint sweeps from "now" (its current box, t0) through its
+        slices until its own end (or `until_s`): the union over consecutive poses of the convex
+        hull of the two footprints (the spatial claimed set). Exact for brake-straight (a pure
+        translation sweeps exactly that hull); along a lane a rotating box bulges past the
+        hull by at most the sagitta r (1 - cos(dpsi / 2)) of its half diagonal r over the
+        heading change dpsi between slices (under a millimetre at 0.1 s slices). Nothing
+        tunnels: the hulls cover the path between slices, whatever the speed."""
+        k = self.own_slices(i, until_s)
+        r = self.rows
+        cx = np.concatenate([[r.x[i]], self.center[i, :k, 0]])
+        cy = np.concatenate([[r.y[i]], self.center[i, :k, 1]])
+        cyaw = np.concatenate([[r.yaw[i]], self.yaw[i, :k]])
+        c = rect_corners(
+            cx, cy, cyaw, np.full(k + 1, self.half_len[i]), np.full(k + 1, self.half_wid[i])
+        )  # (k + 1, 4, 2)
+        if k == 0:
+            return shapely.polygons(c[0])
+        hulls = shapely.convex_hull(shapely.multipoints(np.concatenate([c[:-1], c[1:]], axis=1)))
+        return shapely.union_all(hulls)
 
 
 def _per_actor(value: Any, n: int, name: str) -> np.ndarray:

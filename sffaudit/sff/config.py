@@ -10,6 +10,7 @@ from sffaudit.errors import ConfigError
 
 Procedure = Literal["brake-along-lane", "brake-straight"]
 Mode = Literal["spacetime", "spatial"]
+Integration = Literal["exact", "grid"]
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,13 @@ class SffConfig:
     claimed. max_horizon_s [s]: numerical cap on the horizon after "now" (the theorem holds while
     it does not bind). mode: `spacetime` (sum of per-slice overlap * dt, m^2 s) or `spatial`
     (area of the intersection of the unions over time, m^2). eps_m [m]: mollifier width of the
-    smooth field. prune_radius_m [m]: pairs farther apart are never considered. tol: constraint
+    smooth field. prune_radius_m [m]: the sff POLICY's perception radius (actors farther away
+    are not considered when it decides); the audit never prunes by a radius, only by the sound
+    reach bound (`sff.audit`). integration: how the audit integrates the spacetime potential over
+    its window [t0, t_end): "exact" (continuous time, `kernels.exact`: exact for brake-straight,
+    adaptive with relative tolerance quad_rel_tol for brake-along-lane) or "grid" (the sum over
+    the absolute slices, a fast first-order approximation; see `kernels.exact` for its measured
+    error). quad_rel_tol: relative tolerance of the adaptive rule. tol: constraint
     tolerance [m^2]. blend_m [m]: distance scale of the exponential decay of the initial lateral
     offset and heading error in `brake-along-lane`. lane_step_m [m]: resampling step of lane
     centre lines. path_lanes: lanes looked ahead along a path. quad_nodes: Gauss-Legendre nodes
@@ -43,6 +50,8 @@ class SffConfig:
     lane_step_m: float = 0.5
     path_lanes: int = 8
     quad_nodes: int = 8
+    integration: Integration = "exact"
+    quad_rel_tol: float = 1e-9
 
     def __post_init__(self) -> None:
         if self.procedure not in ("brake-along-lane", "brake-straight"):
@@ -50,6 +59,12 @@ class SffConfig:
                 f"SffConfig.procedure is {self.procedure!r}; use 'brake-along-lane' or "
                 "'brake-straight'."
             )
+        if self.integration not in ("exact", "grid"):
+            raise ConfigError(
+                f"SffConfig.integration is {self.integration!r}; use 'exact' or 'grid'."
+            )
+        if not (math.isfinite(self.quad_rel_tol) and 0 < self.quad_rel_tol < 1):
+            raise ConfigError(f"SffConfig.quad_rel_tol is {self.quad_rel_tol}; give 0 < tol < 1.")
         if self.mode not in ("spacetime", "spatial"):
             raise ConfigError(f"SffConfig.mode is {self.mode!r}; use 'spacetime' or 'spatial'.")
         positive = {

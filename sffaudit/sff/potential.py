@@ -1,10 +1,14 @@
 """Safety potential rho_AB >= 0 (exact), broad phase, and the pair kernel shared with the audit.
 
-spacetime: rho = sum over the pair's common slices k of area(A_k cap B_k) * dt_claim_s [m^2 s].
-The slices run from the first grid time at or after "now" until both actors have stopped plus
-the tail (capped by max_horizon_s). Candidates go through a per-slice bounding-circle test and
-only survivors are clipped (`kernels.geometry.rect_area`).
-spatial: rho = area(union_k A_k cap union_k B_k) [m^2] (shapely; the seed paper's version).
+spacetime [m^2 s], as the audit computes it (`SffConfig.integration`): "exact" = integral over
+t in [t0, t_end) of area(A(t) cap B(t)) dt in continuous time (`kernels.exact`), t_end = both
+stopped plus the tail (capped by max_horizon_s); "grid" = sum over the pair's common slices k of
+area(A_k cap B_k) * dt_claim_s, slices from the first grid time at or after "now" to t_end, each
+clipped after a bounding-circle test (`kernels.geometry.rect_area`). Claims known only by their
+slices (`Claims.sampled`, e.g. the predictor's) always take the grid sum.
+spatial: rho = area(S_A cap S_B) [m^2], S the set each footprint sweeps from now through its
+slices (`Claims.swept`; shapely; the seed paper's version, without the tunnelling of a union of
+sampled slices).
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import shapely
 
 from sffaudit.sff.claims import Claims, end_time, n_slices
 from sffaudit.sff.config import SffConfig
+from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.exact import exact_pair_rho
 from sffaudit.sff.kernels.potential import PoseGrid, grid_rho
 
 
@@ -64,6 +70,13 @@ def potential(claims: Claims, pairs: np.ndarray, config: SffConfig | None = None
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     if config.mode == "spatial":
         return spatial_potential(claims, pairs)
+    if pairs.shape[0] and config.integration == "exact" and not claims.sampled:
+        a, b = pairs[:, 0], pairs[:, 1]
+        t0 = np.full(a.shape[0], float(claims.t0_s))
+        end = end_time(claims.stop_t_s[a], claims.stop_t_s[b], t0, claims.config)
+        rho, _ = exact_pair_rho(claims.rows.kernel_rows, lane_args(claims.lanes), a, b, t0,
+                                np.asarray(end, np.float64), config.blend_m, config.quad_rel_tol)
+        return rho
     n_common = pair_slice_counts(claims, pairs)
     rho, _ = spacetime_kernel(
         claims.center[..., 0], claims.center[..., 1], claims.yaw, claims.half_len,
@@ -73,10 +86,11 @@ def potential(claims: Claims, pairs: np.ndarray, config: SffConfig | None = None
 
 
 def spatial_potential(claims: Claims, pairs: np.ndarray) -> np.ndarray:
-    """area(union_k A_k cap union_k B_k) [m^2] per pair, slices as in the spacetime mode."""
+    """area(S_a cap S_b) [m^2] per pair, S the swept sets (`Claims.swept`) until the pair's
+    end time."""
     out = np.zeros(pairs.shape[0])
     for p, (a, b) in enumerate(pairs):  # reporting mode: shapely per pair
         end = end_time(claims.stop_t_s[a], claims.stop_t_s[b], claims.t0_s, claims.config)
-        ua, ub = claims.union(int(a), float(end)), claims.union(int(b), float(end))
+        ua, ub = claims.swept(int(a), float(end)), claims.swept(int(b), float(end))
         out[p] = shapely.area(shapely.intersection(ua, ub))
     return out

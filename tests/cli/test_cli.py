@@ -44,7 +44,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_info_lists_channels(recording: Path) -> None:
-    r = run("info", str(recording))
+    r = run("info", "--format", "json", str(recording))
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["channels"]["/sim/state"]["messages"] == 600
@@ -148,6 +148,6 @@ def test_record_interrupted_with_ctrl_c_closes_the_file(tmp_path: Path) -> None:
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    r = run("info", str(out))
+    r = run("info", "--format", "json", str(out))
     info = json.loads(r.stdout)
     assert info["complete"] is True and info["interrupted"] is True

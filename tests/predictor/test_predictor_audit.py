@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from sffaudit.audit.predictor_claims import recompute_pairs_predictor
-from sffaudit.audit.sff_replay import ego_view, recompute_pairs
+from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
 from sffaudit.log import read
 from sffaudit.predictor.checkpoint import load_checkpoint, save_checkpoint
 from sffaudit.predictor.claims import PredictorClaims, predict_trajectories
@@ -40,7 +40,7 @@ def checkpoint(tmp_path_factory):
 def test_predictor_audit_returns_the_procedure_audit_columns(recording, checkpoint):
     cfg = SffConfig()
     pairs, step_max = recompute_pairs_predictor(recording, cfg, checkpoint, step_stride=2)
-    ref, _ = recompute_pairs(recording.states, recording.road_map,
+    ref, _, _ = recompute_pairs(recording.states, recording.road_map,
                              recording.meta.specs, cfg)
     assert list(pairs.columns) == list(ref.columns)
     assert step_max.shape == (recording.states.n_steps,)
@@ -60,7 +60,8 @@ def test_predictor_audit_returns_the_procedure_audit_columns(recording, checkpoi
     np.testing.assert_allclose(pairs["grad_a_px"], -pairs["grad_b_px"], atol=1e-6)
     np.testing.assert_allclose(pairs["grad_a_py"], -pairs["grad_b_py"], atol=1e-6)
     assert (pairs["grad_a_px"].abs() + pairs["grad_a_py"].abs()).max() > 0
-    view = ego_view(pairs, recording.states, int(recording.meta.ego_id))
+    marked = mark_violations(pairs, recording.states, 1e-3, None)
+    view = ego_view(marked, recording.states, int(recording.meta.ego_id))
     assert len(view) == recording.states.n_steps
 
 

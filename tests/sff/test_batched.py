@@ -8,6 +8,7 @@ from sffaudit.errors import ConfigError
 from sffaudit.sff import (
     SffConfig,
     audit_pairs,
+    box_pair_potential,
     build_lane_table,
     claimed_sets,
     ego_rho_for_accels,
@@ -24,10 +25,11 @@ def town():
 
 @pytest.mark.parametrize("procedure", ["brake-along-lane", "brake-straight"])
 def test_audit_pairs_matches_single_step(town, procedure):
-    """The batched audit (numba poses per pair) finds exactly the pairs and rho of the public
-    single-step potential of each step's claimed sets, and the same forces."""
+    """The batched audit on the slice grid (numba poses per pair) finds exactly the pairs and rho
+    of the public single-step potential of each step's claimed sets, and the same forces; no
+    pair is pruned by a radius."""
     rm, lanes, series = town
-    cfg = SffConfig(procedure=procedure)
+    cfg = SffConfig(procedure=procedure, integration="grid")
     res = audit_pairs(series, lanes, cfg, brake_mps2_by_kind={0: 6.0}, wheelbase_by_kind={0: 2.8},
                       steps=slice(0, 400, 7))
     cols = res.columns
@@ -40,8 +42,7 @@ def test_audit_pairs_matches_single_step(town, procedure):
                          wheelbase_m=np.full(st.n, 2.8), t0_s=float(series.t_s[k]))
         i, j = np.triu_indices(st.n, 1)
         rho = potential(c, np.stack([i, j], 1))
-        near = np.hypot(st.x[i] - st.x[j], st.y[i] - st.y[j]) <= cfg.prune_radius_m
-        want = {(int(st.id[a]), int(st.id[b])): r for a, b, r in zip(i, j, rho * near, strict=True)
+        want = {(int(st.id[a]), int(st.id[b])): r for a, b, r in zip(i, j, rho, strict=True)
                 if r > 0}
         mine = cols["step"] == k
         got = dict(zip(zip(cols["a_id"][mine].tolist(), cols["b_id"][mine].tolist(), strict=True),
@@ -62,9 +63,39 @@ def test_audit_pairs_matches_single_step(town, procedure):
     assert checked > 0
 
 
+def test_exact_audit_equals_box_pair_potential(town):
+    """The audit's exact potentials (brake-straight, its default reaction and margin) are
+    exactly what the public `box_pair_potential` gives for each pair-step."""
+    _, lanes, series = town
+    cfg = SffConfig(procedure="brake-straight")
+    res = audit_pairs(series, lanes, cfg, brake_mps2_by_kind={0: 6.0}, wheelbase_by_kind={0: 2.8},
+                      steps=slice(0, 400, 11), with_force=False)
+    cols = res.columns
+    assert cols["rho"].shape[0] > 10
+    assert res.pruning["positive"] == cols["rho"].shape[0]
+    assert res.pruning["pair_steps"] == sum(
+        n * (n - 1) // 2 for n in series.valid[0:400:11].sum(axis=1)
+    )
+
+    def box(step: int, actor_id: int) -> dict[str, float]:
+        c = series.column(actor_id)
+        return {"x_m": series.x[step, c], "y_m": series.y[step, c], "yaw_rad": series.yaw[step, c],
+                "v_mps": series.speed[step, c], "accel_mps2": series.accel[step, c],
+                "length_m": series.length[step, c], "width_m": series.width[step, c],
+                "brake_mps2": 6.0}
+
+    for k, a_id, b_id, rho in zip(cols["step"], cols["a_id"], cols["b_id"], cols["rho"],
+                                  strict=True):
+        row = int(np.searchsorted(series.steps, k))
+        want = box_pair_potential(box(row, int(a_id)), box(row, int(b_id)),
+                                  reaction_s=cfg.reaction_s, margin_m=cfg.margin_m,
+                                  tail_s=cfg.tail_s)
+        assert rho == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
 def test_ego_fast_path_matches_potential(town):
     rm, lanes, series = town
-    cfg = SffConfig()
+    cfg = SffConfig(integration="grid")  # the policy's fast path sums the grid
     for k in range(0, 400, 37):
         st = series.at(k)
         acc = np.linspace(-6, 2, 8)

@@ -40,7 +40,7 @@ def test_smooth_converges_to_exact(lanes):
     found = 0
     for _ in range(30):
         states = _crossing(lanes, rng)
-        base = SffConfig(tail_s=0.0)
+        base = SffConfig(tail_s=0.0, integration="grid")  # the smooth field smooths the grid
         c = claimed_sets(states, lanes, base, brake_mps2=BRAKE, wheelbase_m=WB, t0_s=0.0)
         exact = potential(c, np.array([[0, 1]]))[0]
         if exact < 0.05:

@@ -146,7 +146,7 @@ def _straight_claim(x0, y0, yaw, v0, a0, r, b, tau):
 @pytest.mark.parametrize("case", ["head-on", "crossing", "rear-end", "far"])
 @pytest.mark.parametrize("t0", [0.0, 0.37])
 def test_box_pair_potential_equals_shapely_integral(case, t0):
-    """The public potential of two constructed boxes (brake-straight) equals the grid sum of
+    """The public grid potential of two constructed boxes (brake-straight) equals the sum of
     shapely slice overlap areas x dt, with the footprints placed by the closed-form profile."""
     layouts = {  # x, y, yaw, v, a of the two actors
         "head-on": ([0.0, 22.0], [0.0, 0.4], [0.0, math.pi], [10.0, 8.0], [0.5, -1.0]),
@@ -156,7 +156,7 @@ def test_box_pair_potential_equals_shapely_integral(case, t0):
     }
     x, y, yaw, v, a = (np.array(q) for q in layouts[case])
     states = make_states(x, y, yaw, v, a, np.array([-1, -1]))
-    cfg = SffConfig(procedure="brake-straight")
+    cfg = SffConfig(procedure="brake-straight", integration="grid")
     brake = np.array([BRAKE, 6.0])
     cl = claimed_sets(states, None, cfg, brake_mps2=brake, wheelbase_m=np.full(2, 2.8), t0_s=t0)
     rho = potential(cl, np.array([[0, 1], [1, 0]]))
@@ -266,7 +266,7 @@ def test_ego_fast_path_equals_claimed_sets_potential(town, lanes, procedure):
     holding accels[c] (own reaction times, a route, lanes to project), 0 beyond the prune
     radius."""
     _, glanes, series = town
-    cfg = SffConfig(procedure=procedure)
+    cfg = SffConfig(procedure=procedure, integration="grid")  # the fast path sums the grid
     acc = np.linspace(-6, 2, 5)
     hits = 0
 

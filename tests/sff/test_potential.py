@@ -1,4 +1,5 @@
-"""rho >= 0, symmetric, equal to shapely's per-slice areas * dt; spatial mode; the SFF theorem."""
+"""rho >= 0, symmetric, equal to shapely's per-slice areas * dt on the grid; the spatial mode's
+swept sets; the SFF theorem on the grid."""
 
 import numpy as np
 import shapely
@@ -38,9 +39,10 @@ def _scenario(lanes, kind, rng):
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["follow", "cross", "turn"]),
        st.sampled_from(["brake-along-lane", "brake-straight"]))
 def test_potential_matches_shapely_and_is_symmetric(lanes, seed, kind, procedure):
+    """On the grid (integration "grid"): shapely's per-slice areas * dt."""
     rng = np.random.default_rng(seed)
     states, paths = _scenario(lanes, kind, rng)
-    cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 1)))
+    cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 1)), integration="grid")
     t0 = float(rng.uniform(0, 3))
     c = claimed_sets(states, lanes, cfg, brake_mps2=BRAKE, wheelbase_m=WB, t0_s=t0, paths=paths)
     rho = potential(c, np.array([[0, 1], [1, 0]]))
@@ -55,19 +57,34 @@ def test_potential_matches_shapely_and_is_symmetric(lanes, seed, kind, procedure
     if rho[0] > 0:
         assert len(candidate_pairs(c, cfg)) == 1  # the broad phase keeps every real overlap
     spatial = potential(c, np.array([[0, 1]]), SffConfig(mode="spatial"))[0]
-    ref_sp = shapely.area(shapely.intersection(shapely.union_all(pa), shapely.union_all(pb)))
-    assert abs(spatial - ref_sp) < 1e-9 and spatial >= 0
+    sa, sb = c.swept(0, end), c.swept(1, end)
+    for sweep, slices in ((sa, pa), (sb, pb)):  # the swept set holds every slice footprint
+        assert sweep.buffer(1e-7).contains(shapely.union_all(slices))
+    sliced = shapely.area(shapely.intersection(shapely.union_all(pa), shapely.union_all(pb)))
+    assert spatial >= sliced - 1e-9 and spatial >= 0
+    if procedure == "brake-straight":  # a translation sweeps the hull of its first and last box
+        for i, slices in ((0, pa), (1, pb)):
+            r = c.rows
+            half = np.array([c.half_len[i], c.half_wid[i]])
+            cs, sn = np.cos(r.yaw[i]), np.sin(r.yaw[i])
+            local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * half
+            box = local @ np.array([[cs, sn], [-sn, cs]]) + [r.x[i], r.y[i]]
+            hull = shapely.MultiPoint(np.concatenate([box, slices[-1].exterior.coords])).convex_hull
+            sweep = (sa, sb)[i]
+            assert abs(sweep.area - hull.area) < 1e-7 * max(1.0, hull.area)
 
 
 @settings(max_examples=400, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["follow", "cross", "turn"]),
-       st.sampled_from(["brake-along-lane", "brake-straight"]))
-def test_sff_theorem_rho_never_increases(lanes, seed, kind, procedure):
-    """Both actors execute their safety procedures exactly: on the absolute grid the new claims
-    are the old ones minus the past slices, so rho never rises."""
+       st.sampled_from(["brake-along-lane", "brake-straight"]), st.sampled_from(["exact", "grid"]))
+def test_sff_theorem_rho_never_increases(lanes, seed, kind, procedure, integration):
+    """Both actors execute their safety procedures exactly: the new claims are the old ones
+    minus the past (on the absolute grid, the past slices), so rho never rises, in continuous
+    time (along a lane up to 1e-6 relative: the adaptive rule's accuracy) and on the grid."""
     rng = np.random.default_rng(seed)
     states, paths = _scenario(lanes, kind, rng)
-    cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 1)))
+    cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 1)),
+                    integration=integration)
     t0, dt = float(rng.uniform(0, 3)), 0.05
     reaction = np.full(2, cfg.reaction_s)
     kw = {"brake_mps2": BRAKE, "paths": paths}
@@ -78,7 +95,8 @@ def test_sff_theorem_rho_never_increases(lanes, seed, kind, procedure):
         rho = potential(c, np.array([[0, 1]]))[0]
         if prev is not None:
             prev_rho, prev_c = prev
-            assert rho <= prev_rho + 1e-9
+            adaptive = integration == "exact" and procedure == "brake-along-lane"
+            assert rho <= prev_rho + 1e-9 + (1e-6 * prev_rho if adaptive else 0.0)
             shift = c.k0 - prev_c.k0
             k = min(c.t_s.shape[0], prev_c.t_s.shape[0] - shift)
             np.testing.assert_allclose(c.center[:, :k], prev_c.center[:, shift:shift + k],

@@ -25,17 +25,17 @@ SAMPLE = Path(__file__).resolve().parents[2] / "recordings" / "sample.mcap"
 def candidates(tmp_path_factory):
     """(rows, lanes, config, ra, rb) of the sample run's exact pass, captured from the audit."""
     seen = {}
-    real = sff_audit._exact
+    real = sff_audit._potential
 
     def capture(rows, lanes, config, ra, rb):
         seen["args"] = (rows, lanes, config, ra, rb)
         return real(rows, lanes, config, ra, rb)
 
-    sff_audit._exact = capture
+    sff_audit._potential = capture
     try:
         audit(read(SAMPLE), AuditConfig(rss=False))
     finally:
-        sff_audit._exact = real
+        sff_audit._potential = real
     return seen["args"]
 
 

@@ -1,0 +1,177 @@
+"""The other commands: `bench table`, `bench speed`, `train-predictor`, `eval-predictor` and
+`import sumo`."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from sffaudit.cli.app import (
+    FORMAT_HELP,
+    Backend,
+    Format,
+    app,
+    bench_app,
+    echo_json,
+    echo_table,
+    import_app,
+    notice,
+    require_extra,
+)
+from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.progress import progress_bar, stage
+
+
+@bench_app.command("speed")
+def bench_speed(
+    steps: Annotated[int, typer.Option(help="Steps per measurement.")] = 2000,
+    out: Annotated[Path, typer.Option("-o", "--out", help="Markdown output.")] = Path(
+        "reports/bench/speed.md"
+    ),
+) -> None:
+    """Speed of our world, recording, policies and audit, against SUMO and highway-env."""
+    from sffaudit.bench.peers import sumo_home
+    from sffaudit.bench.speed import run_speed_bench
+
+    missing = [
+        name
+        for name, found in (
+            ("SUMO", sumo_home() is not None),
+            ("highway-env", importlib.util.find_spec("highway_env") is not None),
+        )
+        if not found
+    ]
+    if missing:  # our own numbers are still worth having: say so, do not fail
+        notice(
+            f"{' and '.join(missing)} not installed, so not compared "
+            "(pip install 'sffaudit[peers]')."
+        )
+    text = run_speed_bench(steps=steps, out_path=out, echo=typer.echo)
+    typer.echo(text)
+
+
+@bench_app.command("table")
+def bench_table(
+    iterations: Annotated[int, typer.Option(help="Iterations (seeds) per cell.")] = 50,
+    steps: Annotated[int, typer.Option(help="Steps per run.")] = 5000,
+    policies: Annotated[str, typer.Option(help="Comma-separated policies.")] = ",".join(POLICIES),
+    levels: Annotated[str, typer.Option(help="Comma-separated aggression levels.")] = ",".join(
+        LEVELS
+    ),
+    workers: Annotated[int, typer.Option(help="Local processes (0 = all cores).")] = 0,
+    backend: Annotated[
+        Backend, typer.Option(help="Where runs execute (ray: pip install 'sffaudit[ray]').")
+    ] = "local",
+    address: Annotated[str | None, typer.Option(help="Ray cluster address.")] = None,
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path(
+        "reports/bench"
+    ),
+    predictor: Annotated[
+        Path | None, typer.Option(help="Add an 'sff-predictor' row using this checkpoint.")
+    ] = None,
+    predictor_iterations: Annotated[
+        int | None, typer.Option(help="Iterations of the sff-predictor row (default: all).")
+    ] = None,
+) -> None:
+    """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
+    from sffaudit.bench.table import run_table
+
+    if backend == "ray":
+        require_extra("ray", "ray", "--backend ray")
+    result = run_table(
+        iterations=iterations,
+        steps=steps,
+        policies=[p.strip() for p in policies.split(",") if p.strip()],
+        levels=[lv.strip() for lv in levels.split(",") if lv.strip()],
+        workers=workers,
+        backend=backend,
+        address=address,
+        out_dir=out,
+        predictor=str(predictor) if predictor else None,
+        predictor_iterations=predictor_iterations,
+    )
+    typer.echo(result)
+
+
+@app.command("train-predictor")
+def train_predictor(
+    recordings: Annotated[list[Path], typer.Argument(help="MCAP recordings to train on.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Checkpoint path (.pt).")] = Path(
+        "predictor.pt"
+    ),
+    epochs: Annotated[int, typer.Option(help="Training epochs.")] = 4,
+    seed: Annotated[int, typer.Option(help="Training seed.")] = 0,
+    max_minutes: Annotated[float, typer.Option(help="Stop training after this long.")] = 9.0,
+) -> None:
+    """Train the learned claimed-set predictor from recordings."""
+    from sffaudit.predictor.train import train_from_recordings
+
+    # Sorted, so the same set of files trains the same weights whatever the shell's order.
+    result = train_from_recordings(
+        sorted(recordings), out, epochs=epochs, seed=seed, max_minutes=max_minutes
+    )
+    echo_json(result)
+
+
+@app.command("eval-predictor")
+def eval_predictor(
+    checkpoint: Annotated[Path, typer.Argument(help="Predictor checkpoint (.pt).")],
+    recordings: Annotated[list[Path], typer.Argument(help="Held-out MCAP recordings.")],
+) -> None:
+    """minADE/minFDE and probability-weighted ADE/FDE at 1, 2, 3 s against baselines."""
+    from sffaudit.predictor.evaluate import evaluate_recordings, format_table
+
+    with stage(f"evaluating on {len(recordings)} recordings"):
+        table = format_table(evaluate_recordings(checkpoint, recordings))
+    typer.echo(table)
+
+
+@import_app.command("sumo")
+def import_sumo_cmd(
+    fcd: Annotated[Path, typer.Option(help="SUMO floating-car data (.xml or .xml.gz).")],
+    net: Annotated[Path, typer.Option(help="SUMO network (.net.xml).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output MCAP file.")],
+    collisions: Annotated[Path | None, typer.Option(help="SUMO collision output.")] = None,
+    types: Annotated[Path | None, typer.Option(help="vType or routes file with sizes.")] = None,
+    ego: Annotated[str | None, typer.Option(help="SUMO vehicle id to treat as ego.")] = None,
+    force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
+    fmt: Annotated[Format, typer.Option("--format", help=FORMAT_HELP)] = "text",
+) -> None:
+    """Convert SUMO FCD output into an sffaudit MCAP log."""
+    from sffaudit.importers.sumo import import_sumo
+    from sffaudit.provenance import git_commit, package_versions
+
+    with progress_bar(None, f"import {fcd.name}"):
+        summary = import_sumo(
+            fcd,
+            net,
+            out,
+            collisions_path=collisions,
+            types_path=types,
+            ego_id=ego,
+            force=force,
+            package_versions=package_versions(),
+            git_commit=git_commit(),
+        )
+    fields = dataclasses.asdict(summary)
+    if fmt == "json":
+        echo_json(fields)
+        return
+    unknown = ", ".join(summary.unknown_types) or "none"
+    echo_table(
+        [
+            ("written", str(summary.out_path)),
+            ("steps", f"{summary.n_steps:,} of {summary.dt_s:g} s ({summary.duration_s:.2f} s)"),
+            ("actors", f"{summary.n_actors:,}"),
+            ("lanes", f"{summary.n_lanes:,}"),
+            ("ego id", str(summary.ego_id) if summary.ego_id >= 0 else "none"),
+            ("collisions", f"{summary.n_collisions} ({summary.n_collisions_unmatched} unmatched)"),
+            ("acceleration", "from the FCD" if summary.has_acceleration else "derived from speed"),
+            ("unknown vehicle types", unknown),
+        ],
+        title="SUMO import",
+    )

@@ -1,0 +1,130 @@
+"""The review commands: `info`, `audit`, `view`, and the audit steps `demo` shares."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import typer
+
+from sffaudit.cli.app import (
+    FORMAT_HELP,
+    ClaimedSets,
+    Format,
+    app,
+    compile_notice,
+    echo_grid,
+    echo_json,
+    echo_table,
+    first_run,
+    shipped_predictor,
+)
+from sffaudit.errors import SffauditError
+from sffaudit.progress import progress_bar
+
+Integration = Literal["exact", "grid"]
+
+
+@app.command()
+def info(
+    file: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    fmt: Annotated[Format, typer.Option("--format", help=FORMAT_HELP)] = "text",
+) -> None:
+    """Channels, message counts, duration, scenario and policy of a recording."""
+    from sffaudit.log.info import info as log_info
+    from sffaudit.log.info import summary_rows
+
+    described = log_info(file)
+    if fmt == "json":
+        echo_json(described)
+        return
+    echo_table(summary_rows(described), title=f"recording {file.name}")
+    echo_grid(
+        ["channel", "schema", "messages"],
+        ([topic, c["schema"], f"{c['messages']:,}"] for topic, c in described["channels"].items()),
+        right=[2],
+    )
+
+
+def audit_with_progress(
+    file: Path, config: Any, out_dir: Path, *, rrd: bool = True
+) -> tuple[Any, dict[str, Path]]:
+    """Read, audit and write the report of one log, with a stage bar on a terminal and the
+    first-run compile notice (only after the file proved readable, so that a bad file still
+    fails in one line). Returns (AuditResult, report paths)."""
+    from sffaudit.audit import audit
+    from sffaudit.log import read
+    from sffaudit.log.info import info as log_info
+    from sffaudit.report import write_report
+
+    if first_run():
+        log_info(file)
+        compile_notice()
+    name = file.name
+    with progress_bar(3, f"audit {name}: reading the log") as update:
+        log = read(file)
+        update(1, 3, description=f"audit {name}: SFF, RSS, blame")
+        result = audit(log, config)
+        update(2, 3, description=f"audit {name}: writing the report")
+        paths = write_report(result, out_dir, rrd=rrd)
+        update(3, 3)
+    return result, paths
+
+
+@app.command()
+def audit(
+    file: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    out: Annotated[
+        Path | None, typer.Option("-o", "--out", help="Report folder [default: reports/NAME].")
+    ] = None,
+    fmt: Annotated[
+        Format, typer.Option("--format", help="text: one line; json: the summary on stdout.")
+    ] = "text",
+    claimed_sets: Annotated[
+        ClaimedSets, typer.Option(help="Claimed sets: hand-written procedure or the predictor.")
+    ] = "procedure",
+    predictor: Annotated[
+        Path | None,
+        typer.Option(help="Predictor checkpoint (.pt) [default: the shipped one]."),
+    ] = None,
+    rrd: Annotated[bool, typer.Option(help="Write run.rrd for rerun.")] = True,
+    integration: Annotated[
+        Integration,
+        typer.Option(
+            help="SFF potential: exact (continuous time) or grid (slice sum, approximate)."
+        ),
+    ] = "exact",
+) -> None:
+    """Recompute SFF and RSS for every step, explain decisions, assign blame, write the report."""
+    from sffaudit.audit import AuditConfig
+
+    out_dir = out if out is not None else Path("reports") / file.stem
+    if claimed_sets == "predictor" and predictor is None:
+        predictor = shipped_predictor()
+    config = AuditConfig(
+        claimed_sets=claimed_sets,
+        predictor_path=str(predictor) if claimed_sets == "predictor" else None,
+        sff_integration=integration,
+    )
+    result, paths = audit_with_progress(file, config, out_dir, rrd=rrd)
+    if fmt == "json":
+        echo_json(result.summary)
+    else:
+        typer.echo(result.one_line())
+        typer.echo(f"report: {paths['report.html']}")
+
+
+@app.command()
+def view(file: Annotated[Path, typer.Argument(help="A .rrd file (or a report folder).")]) -> None:
+    """Open a rerun recording in the rerun viewer, or say how."""
+    path = file / "run.rrd" if file.is_dir() else file
+    if not path.exists():
+        raise SffauditError(f"{path} does not exist; run `sffaudit audit LOG -o DIR` first.")
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if not sys.stdout.isatty() or not Path(exe).exists():
+        typer.echo(f"open it with: rerun {path}   (or `rerun --serve-web {path}` for a browser)")
+        return
+    subprocess.run([exe, str(path)], check=False)

@@ -1,0 +1,175 @@
+"""The spacetime potential of row pairs in continuous time (numba).
+
+rho_AB = integral over absolute time t in [t0, t_end) of area(A(t) cap B(t)) dt [m^2 s], each
+row's footprint (half sizes RHL, RHW of `RowArrays`, margin included) at its own elapsed time
+t - RT0, poses as `claims.fill_poses` gives them. The lower row of a pair is clipped by the
+higher one (`geometry.rect_area`), so rho is exactly symmetric.
+
+Both rows brake straight (RALONG == 0): EXACT. Each footprint translates along its fixed heading
+by an arc length s(t) that is quadratic in t on each motion phase (reaction with the current
+acceleration, cut short when a negative one reaches v = 0; braking at RBRAKE; rest). On a phase
+the relative offset of the centres is quadratic in t, so each separating-axis coordinate
+g_k(t) = n_k . (p_A(t) - p_B(t)) (k over the four edge normals of the two boxes) is a quadratic.
+A corner of one box crosses the supporting line of an edge of the other exactly when some g_k
+equals one of its eight levels (+-own half size +- the other box's two projected half sizes):
+a quadratic equation, solved in closed form (a root is kept only where the corner is on the
+edge segment, within 1e-6 m: crossing the line elsewhere changes nothing). Between those
+event times (and the phase breakpoints) the overlap polygon keeps its combinatorics, its
+vertices are affine in (s_A, s_B), so its area is a polynomial of degree <= 4 in t, and
+3-point Gauss-Legendre (exact to degree 5) integrates it exactly. The support (positive
+overlap) is found first from the extreme levels only (the separating-axis test, exact for
+boxes), so disjoint phases cost a few square roots and no clipping.
+
+Either row braking along a lane (RALONG != 0): adaptive Gauss-Kronrod (`exact_lane`: 3-point
+Gauss embedded in 7-point Kronrod, exact to degree 5 and 11, plus the two interval ends). Each
+motion phase is cut into up to 8 coarse pieces, each coarse piece into pieces short enough that
+the relative motion within one stays below the smallest half size; a (coarse or fine) piece is
+skipped only when the separating-axis gap of the exact poses at its two ends, minus how far any
+footprint point can move in between (padded rate, plus 0.05 m for lane joints), proves the
+footprints stay apart. Before any of that a sound screen (`exact_screen`) clears what it can
+cheaply, so the rule only sees suspect pieces: the window up to the first time the two could
+touch (reach bound from the start poses, as `pairs.first_reachable_slice` in continuous
+time), spans of four coarse pieces whose two end nodes (all first-round nodes of a pair in
+one `fill_poses` call per row) pass the same gap-minus-motion test, and the final rest phase
+when the last node's gap exceeds the motion left; a cleared piece has area 0 at every
+instant, so rho is unchanged bit for bit (measured on both 5000-step town logs). Where an
+edge of the contact (area 0 on one side) lies inside a
+subinterval it is located (regula falsi on the separating-axis gap, which changes sign exactly
+there) and the subinterval split at it; otherwise a subinterval is accepted when
+|K7 - G3| <= rel_tol * max(|rho so far|, |K7|) or <= 1e-12 m^2 s, else bisected, up to depth 24.
+Error: |K7 - G3| is the error estimate of the cruder rule, so for a smooth area it bounds the
+accepted K7's error with a wide margin; it is an estimate, not a proof. A contact that starts
+and ends between two nodes of a piece (a grazing contact: its area is then tiny) is missed, and
+a corner crossing an edge inside a subinterval is a kink the estimate may under-rate.
+Measured on the 5000-step, 51-actor synthetic town log (straight lanes, actors on the centre
+lines, so brake-along-lane moves exactly as brake-straight and the exact method is the
+reference), 19,066 pair-steps with rho > 0, rel_tol 1e-9: median relative error 2e-13, 99th
+percentile 1.2e-6; 28 contacts of rho <= 2.4e-5 m^2 s missed.
+
+Two parked boxes: the area is constant and rho is area * (t_end - t0) up to rounding; no slice
+grid, no end effects.
+
+What the grid sum `potential.pair_rho` (sum over slices k * dt in [t0, t_end] of area * dt)
+gets wrong: both window ends count at full weight (a closed window holds one slice too many
+whenever t_end falls on the grid; the rectangle rule is first order) and a short contact gets
+a handful of slices or none. Measured against this kernel on the 1,020 random pairs of
+tests/sff/test_exact_potential.py (six families, dt 0.1 s, tail 1 s, t0 = 0 on the grid;
+`python tests/sff/test_exact_potential.py`), |grid - exact| / exact over the 414 pairs with
+exact > 0: median 0.053, 90th percentile 0.50, max 530 (a brief contact hit by one slice at
+full weight); per family medians 0.013 (head-on) ... 0.11 (random). On a 5000-step, 51-actor
+synthetic town log (191,345 candidate pair-steps) the median is 0.012.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sffaudit.sff.kernels.claims import (
+    RA,
+    RALONG,
+    RBRAKE,
+    RHL,
+    RHW,
+    RREACT,
+    RT0,
+    RV,
+    RX,
+    RY,
+    LaneArrays,
+    RowArrays,
+)
+from sffaudit.sff.kernels.exact_lane import DEPTH_CAP, MAX_PIECES, lane_pair
+from sffaudit.sff.kernels.exact_parts import EPS_T, straight_pair
+from sffaudit.sff.kernels.exact_screen import MAX_NODES, SCR_ROWS
+from sffaudit.sff.kernels.geometry import distance
+from sffaudit.sff.kernels.pairs import REACH_SLACK_M, displacement_rate, max_normal_rate
+
+
+@njit(cache=True, inline="always")
+def _cannot_meet(
+    rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float
+) -> bool:
+    """True only if rows a, b provably never overlap in [t0, t1): from the rows' own start
+    poses (at RT0 <= t0) the centres start farther apart than both circumradii plus both
+    arc lengths to t1 times the displacement rate (`pairs.displacement_rate`), plus the
+    slack 2 * REACH_SLACK_M when a row follows a lane. Never True if t0 precedes a row's RT0."""
+    if t0 < rm[a, RT0] - EPS_T or t0 < rm[b, RT0] - EPS_T:
+        return False
+    rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
+    straight = rm[a, RALONG] == 0.0 and rm[b, RALONG] == 0.0
+    gap = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad
+    gap -= 1e-9 if straight else 2.0 * REACH_SLACK_M
+    if gap <= 0.0:
+        return False
+    reach = displacement_rate(rm, a, kappa, blend_m) * distance(
+        rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE], t1 - rm[a, RT0])
+    reach += displacement_rate(rm, b, kappa, blend_m) * distance(
+        rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE], t1 - rm[b, RT0])
+    return reach < gap
+
+
+@njit(cache=True)
+def cannot_meet(
+    ra: RowArrays, lt: LaneArrays, ia: np.ndarray, ib: np.ndarray, t0_s: np.ndarray,
+    t_end_s: np.ndarray, blend_m: float,
+) -> np.ndarray:
+    """(P,) bool: the early-out of `exact_pair_rho` for row pairs (ia, ib) (P,) over windows
+    [t0_s, t_end_s) (P,) [s]; True means rho is 0 without any clipping."""
+    kappa = max_normal_rate(lt)
+    out = np.zeros(ia.shape[0], np.bool_)
+    for q in range(ia.shape[0]):
+        a, b = min(ia[q], ib[q]), max(ia[q], ib[q])
+        out[q] = _cannot_meet(ra.rm, a, b, t0_s[q], t_end_s[q], kappa, blend_m)
+    return out
+
+
+@njit(cache=True)
+def exact_pair_rho(
+    ra: RowArrays, lt: LaneArrays, ia: np.ndarray, ib: np.ndarray, t0_s: np.ndarray,
+    t_end_s: np.ndarray, blend_m: float, rel_tol: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Spacetime potential of row pairs in continuous time.
+
+    ra, lt: the rows and lane tables (`kernels.claims`); ia, ib (P,) int64 row indices;
+    t0_s, t_end_s (P,) [s] the absolute window [t0, t_end) of each pair; blend_m [m] the
+    along-lane blend distance; rel_tol the along-lane rule's relative tolerance (unused when
+    both rows brake straight: exact). Returns rho (P,) [m^2 s] = integral over the window of
+    the overlap area of the two footprints, each at its own elapsed time t - RT0, and
+    t_worst_s (P,) [s] the quadrature node of the largest overlap seen (NaN when rho == 0).
+    Fixed scratch buffers, no allocation per pair."""
+    rm = ra.rm
+    p = ia.shape[0]
+    rho = np.zeros(p)
+    t_worst = np.full(p, np.nan)
+    kappa = max_normal_rate(lt)
+    buf = np.empty((4, 8))
+    brk = np.empty(8)
+    ev = np.empty(24)
+    inner = np.empty(72)
+    geo = np.empty((4, 26))
+    kk = MAX_PIECES + 1
+    tau = np.empty((2, kk))
+    pa = np.empty((6, kk))
+    pb = np.empty((6, kk))
+    area = np.empty(kk)
+    gaps = np.empty((2, kk))
+    ntau = np.empty((2, 9))
+    stack = np.empty((DEPTH_CAP + 2, 4))
+    scr = np.empty((SCR_ROWS, MAX_NODES))
+    for q in range(p):
+        a, b = min(ia[q], ib[q]), max(ia[q], ib[q])
+        t0, t1 = t0_s[q], t_end_s[q]
+        if not t1 > t0 or _cannot_meet(rm, a, b, t0, t1, kappa, blend_m):
+            continue
+        if rm[a, RALONG] == 0.0 and rm[b, RALONG] == 0.0:
+            acc, _, tw = straight_pair(rm, a, b, t0, t1, brk, ev, inner, geo, buf)
+        else:
+            acc, _, tw = lane_pair(ra, lt, a, b, t0, t1, blend_m, rel_tol, kappa, brk, tau,
+                                    pa, pb, area, gaps, ntau, stack, buf, scr)
+        rho[q] = acc
+        if acc > 0.0:
+            t_worst[q] = tw
+    return rho, t_worst
