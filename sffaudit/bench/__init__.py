@@ -5,5 +5,6 @@
   `sffaudit.report.bench_table`;
 - speed: `speed` (`sffaudit bench speed`), with `peers` (SUMO, highway-env) and the cost timers
   `world_cost`, `sff_cost`, `rss_cost`, `report_cost`;
-- `reproduce_predictor`: records the runs and retrains the shipped predictor checkpoint.
+- `reproduce_predictor`: records the runs and retrains the shipped predictor checkpoint;
+- `grid_artefacts`: ego constraint violations under the grid and the exact potential.
 """
