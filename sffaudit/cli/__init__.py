@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -55,14 +55,25 @@ def record(
     ] = None,
 ) -> None:
     """Simulate one run and record it to MCAP."""
-    from sffaudit.record import record_run
-
     params: dict[str, object] = {}
     if claimed_sets == "predictor":
         if policy != "sff":
             raise SffauditError("--claimed-sets predictor needs --policy sff.")
         params["claimed_sets"] = claimed_sets
         params["predictor_path"] = str(predictor or shipped_predictor())
+    _record_with_progress(
+        out, policy, aggression, seed, steps, n_npcs=npcs, viz=viz, force=force,
+        policy_params=params,
+    )
+
+
+def _record_with_progress(
+    out: Path, policy: str, aggression: str, seed: int, steps: int, **options: Any
+) -> None:
+    """`record.record_run` with a progress bar and the first-run compile notice; prints the
+    run's one-line summary. `options` go to `record_run` (n_npcs, viz, force, ...)."""
+    from sffaudit.record import record_run
+
     with progress_bar(steps, f"record {policy}/{aggression} seed {seed}") as update:
         summary = record_run(
             out,
@@ -70,12 +81,9 @@ def record(
             aggression=aggression,
             seed=seed,
             steps=steps,
-            n_npcs=npcs,
-            viz=viz,
-            force=force,
-            policy_params=params,
             progress=update,
             notice=compile_notice if first_run() else None,
+            **options,
         )
     typer.echo(summary.one_line())
 
@@ -98,24 +106,12 @@ def demo(
 ) -> None:
     """The main job on defaults: record one run, audit it, write the report, all into -o."""
     from sffaudit.audit import AuditConfig
-    from sffaudit.record import record_run
 
     log_path = out / f"demo_{policy}_{aggression}_{seed}.mcap"
     for existing in (log_path, out / "report.html"):
         if existing.exists() and not force:
             raise OutputExistsError(f"{existing} exists; pass --force to overwrite the demo.")
-    with progress_bar(steps, f"record {policy}/{aggression} seed {seed}") as update:
-        summary = record_run(
-            log_path,
-            policy=policy,
-            aggression=aggression,
-            seed=seed,
-            steps=steps,
-            force=force,
-            progress=update,
-            notice=compile_notice if first_run() else None,
-        )
-    typer.echo(summary.one_line())
+    _record_with_progress(log_path, policy, aggression, seed, steps, force=force)
     result, paths = review.audit_with_progress(log_path, AuditConfig(), out, rrd=True)
     typer.echo(result.one_line())
     typer.echo(f"report: {paths['report.html'].resolve()}")

@@ -62,53 +62,31 @@ synthetic town log (191,345 candidate pair-steps) the median is 0.012.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from sffaudit.sff.kernels.claims import (
-    RA,
     RALONG,
-    RBRAKE,
-    RHL,
-    RHW,
-    RREACT,
-    RT0,
-    RV,
-    RX,
-    RY,
     LaneArrays,
     RowArrays,
 )
 from sffaudit.sff.kernels.exact_lane import DEPTH_CAP, MAX_PIECES, lane_pair
-from sffaudit.sff.kernels.exact_parts import EPS_T, straight_pair
-from sffaudit.sff.kernels.exact_screen import MAX_NODES, SCR_ROWS
-from sffaudit.sff.kernels.geometry import distance
-from sffaudit.sff.kernels.pairs import REACH_SLACK_M, displacement_rate, max_normal_rate
+from sffaudit.sff.kernels.exact_parts import straight_pair
+from sffaudit.sff.kernels.exact_screen import MAX_NODES, SCR_ROWS, clear_until
+from sffaudit.sff.kernels.pairs import REACH_SLACK_M, max_normal_rate
 
 
 @njit(cache=True, inline="always")
 def _cannot_meet(
     rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float
 ) -> bool:
-    """True only if rows a, b provably never overlap in [t0, t1): from the rows' own start
-    poses (at RT0 <= t0) the centres start farther apart than both circumradii plus both
-    arc lengths to t1 times the displacement rate (`pairs.displacement_rate`), plus the
-    slack 2 * REACH_SLACK_M when a row follows a lane. Never True if t0 precedes a row's RT0."""
-    if t0 < rm[a, RT0] - EPS_T or t0 < rm[b, RT0] - EPS_T:
-        return False
-    rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
+    """True only if rows a, b provably never overlap in [t0, t1): the reach bound
+    (`exact_screen.clear_until`) clears the whole window, with a slack of 1e-9 m when both
+    brake straight and 2 * REACH_SLACK_M when a row follows a lane. Never True if t0 precedes
+    a row's RT0."""
     straight = rm[a, RALONG] == 0.0 and rm[b, RALONG] == 0.0
-    gap = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad
-    gap -= 1e-9 if straight else 2.0 * REACH_SLACK_M
-    if gap <= 0.0:
-        return False
-    reach = displacement_rate(rm, a, kappa, blend_m) * distance(
-        rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE], t1 - rm[a, RT0])
-    reach += displacement_rate(rm, b, kappa, blend_m) * distance(
-        rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE], t1 - rm[b, RT0])
-    return reach < gap
+    slack = 1e-9 if straight else 2.0 * REACH_SLACK_M
+    return clear_until(rm, a, b, t0, t1, kappa, blend_m, slack) >= t1 and t1 > t0
 
 
 @njit(cache=True)

@@ -23,10 +23,10 @@ from sffaudit.sff.kernels.claims import (
     RowArrays,
     fill_poses,
 )
-from sffaudit.sff.kernels.exact_parts import EPS_T, breakpoints, phases
+from sffaudit.sff.kernels.exact_parts import breakpoints, phases
 from sffaudit.sff.kernels.exact_screen import clear_until, fine_gaps, node_gaps, refine, sat_xy
 from sffaudit.sff.kernels.geometry import distance, rect_area
-from sffaudit.sff.kernels.pairs import displacement_rate
+from sffaudit.sff.kernels.pairs import EPS_T, REACH_SLACK_M, displacement_rate
 
 DEPTH_CAP = 24  # bisection depth of the along-lane rule
 ABS_FLOOR = 1e-12  # [m^2 s] absolute acceptance floor of one along-lane subinterval
@@ -188,7 +188,7 @@ def lane_pair(
     3-5 nodes), area (K,), gaps (2, K) fine piece gaps, K = MAX_PIECES + 1; ntau (2, 9) node
     times; stack (DEPTH_CAP + 2, 4); scr (SCR_ROWS, MAX_NODES) the coarse screen."""
     rm = ra.rm
-    t_c = clear_until(rm, a, b, t0, t1, kappa, blend_m)  # [t0, t_c] holds no overlap
+    t_c = clear_until(rm, a, b, t0, t1, kappa, blend_m, 2.0 * REACH_SLACK_M)  # [t0, t_c] clear
     if t_c >= t1:
         return 0.0, 0.0, math.nan
     t0a, t0b = rm[a, RT0], rm[b, RT0]

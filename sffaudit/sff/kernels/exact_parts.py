@@ -11,8 +11,8 @@ from numba import njit
 
 from sffaudit.sff.kernels.claims import RA, RBRAKE, RHL, RHW, RREACT, RT0, RV, RX, RY, RYAW
 from sffaudit.sff.kernels.geometry import distance, rect_area
+from sffaudit.sff.kernels.pairs import EPS_T
 
-EPS_T = 1e-9  # slack [s] for ties of breakpoints with window ends (as pairs.EPS_T)
 SEG_SLACK_M = 1e-6  # [m] a corner this close to an edge's end counts as on the edge
 _G3 = 0.7745966692414834  # sqrt(3/5): 3-point Gauss-Legendre nodes 0, +-_G3
 

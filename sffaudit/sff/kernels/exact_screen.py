@@ -41,9 +41,8 @@ from sffaudit.sff.kernels.claims import (
     fill_poses,
 )
 from sffaudit.sff.kernels.geometry import distance
-from sffaudit.sff.kernels.pairs import REACH_SLACK_M, displacement_rate
+from sffaudit.sff.kernels.pairs import EPS_T, displacement_rate
 
-EPS_T = 1e-9  # slack [s] when comparing the window start with the rows' RT0 (as pairs.EPS_T)
 REACH_ITERS = 16  # bisection steps of `clear_until`
 # screen buffer rows: 0 absolute node times [s], 1 1.0 where the coarse piece starting at the
 # node is cleared by a span test, 2 node indices to evaluate (as floats), 3-5 and 6-8 poses of
@@ -82,15 +81,17 @@ def sat_xy(xa: float, ya: float, ha: float, hla: float, hwa: float, xb: float, y
 
 @njit(cache=True)
 def clear_until(
-    rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float
+    rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float,
+    slack_m: float,
 ) -> float:
     """A time t_c in [t0, t1] [s] such that rows a, b provably do not overlap on [t0, t_c]
-    (reach bound, module docstring); t0 when nothing is proven (then [t0, t0] is claimed
-    only, which the callers never skip), t1 when the whole window is clear."""
+    (reach bound, module docstring, with `slack_m` [m] taken off the start gap); t0 when
+    nothing is proven (then [t0, t0] is claimed only, which the callers never skip), t1 only
+    when the whole window is clear."""
     if t0 < rm[a, RT0] - EPS_T or t0 < rm[b, RT0] - EPS_T:
         return t0
     rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
-    gap = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad - 2.0 * REACH_SLACK_M
+    gap = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad - slack_m
     if gap <= 0.0:
         return t0
     ga = displacement_rate(rm, a, kappa, blend_m)
