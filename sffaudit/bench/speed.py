@@ -45,8 +45,11 @@ def machine_description() -> str:
 def policy_cost_us(
     policy: str, steps: int, seed: int = 0, aggression: str = "intermediate"
 ) -> float:
-    """Mean wall time of `decide()` per step [us] for an ego policy in the running town."""
+    """Mean wall time of `decide()` per step [us] for an ego policy in the running town,
+    without numba's compile and cache-load time (`progress.compile_seconds`: a rule's kernel
+    loads on its first use, which may fall on any step) and after 20 warm-up steps."""
     from sffaudit.policies import make_policy
+    from sffaudit.progress import compile_seconds
     from sffaudit.record import scenario_config
     from simulator.world import World
 
@@ -55,10 +58,13 @@ def policy_cost_us(
     pol = make_policy(policy)
     pol.reset(obs)
     spent = 0.0
-    for _ in range(steps):
+    warmup = 20
+    for k in range(warmup + steps):
+        c0 = compile_seconds()
         t0 = time.perf_counter()
         d = pol.decide(obs)
-        spent += time.perf_counter() - t0
+        if k >= warmup:
+            spent += time.perf_counter() - t0 - (compile_seconds() - c0)
         res = world.step(d.accel_mps2, d.steer_rad)
         obs = res.observation
         if res.done:

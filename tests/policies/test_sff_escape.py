@@ -81,8 +81,8 @@ def test_crossing_actor_at_the_side_is_escapable_and_ahead_is_not():
 def test_the_light_cap_keeps_only_candidates_up_to_the_nominal():
     grid = np.array([-8.0, -2.0, 0.0, 1.0, 3.0])
     assert cap_at_light(grid, 2, int(LightState.RED), True).tolist() == [-8.0, -2.0, 0.0]
-    assert cap_at_light(grid, 2, -1, True) is grid  # no light decides the nominal
-    assert cap_at_light(grid, 2, int(LightState.YELLOW), False) is grid  # cap off
+    assert cap_at_light(grid, 2, -1, True).tolist() == grid.tolist()  # no light decides it
+    assert cap_at_light(grid, 2, int(LightState.YELLOW), False).tolist() == grid.tolist()  # off
 
 
 def _stopped_at_red_with_a_car_closing_behind(**params):

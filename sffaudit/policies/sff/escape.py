@@ -87,6 +87,7 @@ def escapable(bodies: Bodies, e: int, r: int, params: RuleParams) -> bool:
     )
 
 
+@njit(cache=True)
 def cap_at_light(grid: np.ndarray, nominal_index: int, light: int, caps: bool) -> np.ndarray:
     """The candidates (C,) [m/s^2] allowed while the nominal stops for a light (light >= 0, a
     LightState): none above the nominal when `caps` (SffTuning.light_caps_accel)."""

@@ -14,17 +14,8 @@ from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorKind, ActorStates, Decision, VehicleSpec
 from sffaudit.policies.base import Observation
 from sffaudit.policies.sff.creep import blocked_time, creep_step
-from sffaudit.policies.sff.cutin import ghost_rows, with_ghosts
-from sffaudit.policies.sff.escape import cap_at_light
-from sffaudit.policies.sff.junction import (
-    HOLD_BOX,
-    HOLD_GAP,
-    HOLD_GATE,
-    HOLD_NONE,
-    HOLD_RUNNER,
-    held_nominal,
-    junction_hold,
-)
+from sffaudit.policies.sff.cutin import with_ghosts
+from sffaudit.policies.sff.junction import held_nominal
 from sffaudit.policies.sff.lateral import (
     lane_change_pose,
     lane_change_s,
@@ -32,15 +23,9 @@ from sffaudit.policies.sff.lateral import (
     pursuit_point,
 )
 from sffaudit.policies.sff.near import near_rows
-from sffaudit.policies.sff.nominal import (
-    Nominal,
-    RoutePath,
-    YellowMemory,
-    nominal_accel,
-    route_path,
-    yellow_update,
-)
-from sffaudit.policies.sff.potential import EgoPotential
+from sffaudit.policies.sff.nominal import Nominal, RoutePath, YellowMemory, nominal_accel
+from sffaudit.policies.sff.plan import Plan, hold_choice, plan_step
+from sffaudit.policies.sff.potential import EgoPotential, state_columns
 from sffaudit.policies.sff.rationale import (
     NO_FORCE,
     binding_row,
@@ -48,7 +33,8 @@ from sffaudit.policies.sff.rationale import (
     pair_terms,
     rationale,
 )
-from sffaudit.policies.sff.select import SelectResult, StepMemory, candidate_grid, select_step
+from sffaudit.policies.sff.score import GridSpec, Prepared, prepare_step, score_step
+from sffaudit.policies.sff.select import SelectResult, StepMemory, grid_inputs, select_step
 from sffaudit.policies.sff.tables import MOVING_MPS, Actors, Bodies, Ego, RoadTables
 from sffaudit.policies.sff.tuning import SffTuning
 from sffaudit.sff import LaneTable, SffConfig, build_lane_table
@@ -159,6 +145,7 @@ class SffPolicy:
         )
         self._memory = StepMemory(np.zeros(0, dtype=np.int64), np.zeros(0), 0.0)
         self._yellow = YellowMemory(-1, False)
+        self._ego_key: tuple[int, int] | None = None
         self._lc_target = -1
         self._lc_t = 0.0
         self._blocked_s = 0.0
@@ -168,35 +155,42 @@ class SffPolicy:
         if self._lanes is None or self._map_id != id(obs.road_map):
             self.reset(obs)
         st_obs, e, tun, rules = obs.states, obs.ego_index, self.tuning, self._rules
-        spec = obs.spec(int(st_obs.kind[e]))
-        ego = Ego.of(e, spec)
+        ego, spec = self._ego(obs, e)
         actors = Actors.of(st_obs, obs.lane_s_m, obs.next_connector)
         v = float(st_obs.speed[e])
         lane = int(st_obs.lane[e])
         s_m = float(obs.lane_s_m[e])
-        route = np.asarray(obs.route_lanes)
-        dest = int(obs.destination[0])
-        path = route_path(self._road, route, lane, s_m, dest, tun.lookahead_m, rules.path_lanes)
-        st, src = self._with_ghosts(obs, actors, path)
-        nominal = self._nominal(obs, path, ego, actors)
+        plan = plan_step(
+            self._road,
+            rules,
+            actors,
+            ego,
+            obs.lights.state,
+            np.asarray(obs.route_lanes),
+            s_m,
+            int(obs.destination[0]),
+            tun.lookahead_m,
+            self._yellow,
+            self._potential.gate_inputs(st_obs, obs.t_s),
+        )
+        path, self._yellow = plan.path, plan.yellow
+        st, src = with_ghosts(st_obs, plan.ghosts)
+        nominal = self._nominal(obs, plan, ego, actors)
         a_nom = nominal.accel_mps2
         jerk_step = tun.jerk_mps3 * obs.dt_s
         prev = self._memory.accel_mps2
         if v < 0.05:  # at standstill a brake command is only a hold: release it at once
             prev = max(prev, 0.0)
             self._memory = self._memory._replace(accel_mps2=prev)
-        grid, i_nom = candidate_grid(
+        inputs = grid_inputs(
             a_nom, prev, ego.max_brake_mps2, ego.max_accel_mps2, jerk_step, tun.n_coarse
         )
-        grid = cap_at_light(grid, i_nom, nominal.light, tun.light_caps_accel)
+        gs = GridSpec(*inputs, nominal.light, tun.light_caps_accel)
         creep = self._blocked_s >= tun.creep_after_s and v < tun.creep_speed_mps
-        accels = np.append(grid, st.accel[e])
-        bodies = Bodies.of(st)
-        near = near_rows(e, float(accels.max()), bodies, self._brake_by_kind, rules)
+        prep, rho_all, sel = self._score(obs, gs, st, e, path)
+        grid, near = prep.grid, prep.near
         rows = near.rows
-        rho_all = self._potential.candidates(st, rows, accels, obs.t_s, path.lanes, obs.lights)
         rho = rho_all[:-1, 1:]
-        sel = select_step(grid, i_nom, rho_all, rows, bodies, self._memory, jerk_step, rules)
         index, creeping, hit_ids, hit_rho = sel.index, False, sel.hit_ids, sel.hit_rho
         if creep and a_nom > 0 and grid[index] <= 0.0:
             creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2)
@@ -217,50 +211,57 @@ class SffPolicy:
         row_b, rho_b = binding_row(rows, src, rho[index], sel.binding, terms)
         return self._decision(obs, nominal, a, steer, ego, row_b, rho_b, path, creeping, terms)
 
-    def _with_ghosts(
-        self, obs: Observation, actors: Actors, path: RoutePath
-    ) -> tuple[ActorStates, np.ndarray | None]:
-        """The observation's states with the cut-in ghosts appended (`cutin`), and the real
-        row of every row (None: no ghost, every row is its own)."""
-        if self._rules.cut_in_cue_rad < 0.0:
-            return obs.states, None
-        ghosts = ghost_rows(
-            obs.ego_index, actors, path.lanes, self._road, self._rules.cut_in_cue_rad
-        )
-        return with_ghosts(obs.states, ghosts)
-
     # ------------------------------------------------------------------ pieces
-    def _nominal(self, obs: Observation, path: RoutePath, ego: Ego, actors: Actors) -> Nominal:
-        """Nominal command (`nominal`), with the yellow-light decision taken once per approach
-        and the junction hold (`_junction_hold`)."""
-        road, rules, lights = self._road, self._rules, obs.lights.state
-        self._yellow = yellow_update(path, road, lights, self._yellow, actors, ego, rules)
-        go = self._yellow.go
-        nom = nominal_accel(path, road, lights, actors, ego, go, rules, math.inf)
-        hold_m, rule = self._junction_hold(obs, path, nom.accel_mps2, ego, actors)
-        if math.isfinite(hold_m):
-            nom = nominal_accel(path, road, lights, actors, ego, go, rules, hold_m)
-        v = float(actors.speed[ego.row])
-        return held_nominal(nom, hold_m, rule, v, rules)
+    def _score(
+        self, obs: Observation, gs: GridSpec, st: ActorStates, e: int, path: RoutePath
+    ) -> tuple[Prepared, np.ndarray, SelectResult]:
+        """(candidates and rows, rho_all (C + 1, R) [m^2 s], selection) of the ego (row e of
+        `st`, ghosts included) on `path`: one kernel call for the hand-written claims
+        (`score.score_step`); the learned claims, or a row off the lane table, take the
+        potential from `EgoPotential.candidates` between `prepare_step` and `select_step`."""
+        bodies, rules, memory = Bodies.of(st), self._rules, self._memory
+        if self._predictor is None:
+            tables = self._potential.tables
+            scored = score_step(
+                gs, e, bodies, state_columns(st), tables, path.lanes, obs.t_s, memory, rules
+            )
+            if not scored.pending:
+                return scored.prepared, scored.rho_all, scored.select
+        prep = prepare_step(gs, e, bodies, self._potential.tables.brake_by_kind, rules)
+        rows = prep.near.rows
+        rho_all = self._potential.candidates(st, rows, prep.accels, obs.t_s, path.lanes, obs.lights)
+        sel = select_step(
+            prep.grid, prep.nominal_index, rho_all, rows, bodies, memory, gs.jerk_step_mps2, rules
+        )
+        return prep, rho_all, sel
 
-    def _junction_hold(
-        self, obs: Observation, path: RoutePath, a_nom: float, ego: Ego, actors: Actors
-    ) -> tuple[float, int]:
-        """(front bumper to where the ego must hold [m], HOLD_* rule), (inf, HOLD_NONE) when
-        it need not (`junction`); the entry gate's potential is evaluated here: the ego's claim
-        with reaction time entry_reaction_s, holding max(a_nom, 0), against the gate rows."""
-        road, rules = self._road, self._rules
-        hold = junction_hold(path, a_nom, ego, actors, road, obs.lights.state, rules)
-        if hold.rule in (HOLD_BOX, HOLD_RUNNER):
-            return hold.entry_m, hold.rule
-        a_gate = max(a_nom, 0.0)  # the ego's long-reaction claim against crossers
-        if hold.gate_rows.shape[0] and self._potential.gate_blocked(
-            obs.states, hold.gate_rows, a_gate, obs.t_s, rules.entry_reaction_s, path.lanes
-        ):
-            return hold.entry_m, HOLD_GATE
-        if math.isfinite(hold.wait_m):
-            return hold.wait_m, HOLD_GAP
-        return math.inf, HOLD_NONE
+    def _ego(self, obs: Observation, e: int) -> tuple[Ego, VehicleSpec]:
+        """The ego's `Ego` and `VehicleSpec` (row e), kept while its kind and specs stay."""
+        key = (id(obs.vehicle_specs), int(obs.states.kind[e]))
+        if self._ego_key != key:
+            spec = obs.spec(key[1])
+            self._ego_cache, self._ego_key = (Ego.of(e, spec), spec), key
+        ego, spec = self._ego_cache
+        return (ego if ego.row == e else ego._replace(row=int(e))), spec
+
+    def _nominal(self, obs: Observation, plan: Plan, ego: Ego, actors: Actors) -> Nominal:
+        """The plan's nominal with its junction hold (`held_nominal`); a gate the kernel left
+        undecided (a gate row off the lane table) is decided here with the projecting path."""
+        nom, hold_m, rule = plan.nominal, plan.hold_m, plan.rule
+        if plan.gate_pending:
+            blocked = self._potential.gate_blocked(
+                obs.states,
+                plan.hold.gate_rows,
+                max(nom.accel_mps2, 0.0),
+                obs.t_s,
+                self._rules.entry_reaction_s,
+                plan.path.lanes,
+            )
+            hold_m, rule = hold_choice(plan.hold, blocked)
+            if math.isfinite(hold_m):
+                road, lights, go = self._road, obs.lights.state, plan.yellow.go
+                nom = nominal_accel(plan.path, road, lights, actors, ego, go, self._rules, hold_m)
+        return held_nominal(nom, hold_m, rule, float(actors.speed[ego.row]), self._rules)
 
     def _steer(
         self,

@@ -15,7 +15,18 @@ import numpy as np
 
 from sffaudit.log import ActorStates
 from sffaudit.policies.sff.near import same_as_chain
+from sffaudit.policies.sff.plan import GateInputs
+from sffaudit.policies.sff.tables import PotentialTables
 from sffaudit.sff import LaneTable, SffConfig, ego_rho_for_accels, ego_rho_for_rows
+from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.ego_rho import StateColumns, slice_grid
+
+
+def state_columns(st: ActorStates) -> StateColumns:
+    """The `StateColumns` (N,) of states `st` (views, no copies)."""
+    return StateColumns(
+        st.x, st.y, st.yaw, st.speed, st.accel, st.length, st.width, st.lane, st.kind
+    )
 
 
 @dataclasses.dataclass
@@ -30,6 +41,20 @@ class EgoPotential:
     ego_reaction_s: float
     other_reaction_s: float
     predictor: Any = None
+
+    def __post_init__(self) -> None:
+        self.tables = PotentialTables(
+            np.ascontiguousarray(self.brake_by_kind, dtype=np.float64),
+            self.config.procedure == "brake-along-lane",
+            self.config.prune_radius_m**2,
+            lane_args(self.lanes),
+            slice_grid(self.config),
+        )
+
+    def gate_inputs(self, st: ActorStates, t0_s: float) -> GateInputs:
+        """The entry gate's inputs (`plan.GateInputs`) for states `st` at time t0_s [s]: what
+        `gate_blocked` passes to the kernel, for `plan.plan_step`."""
+        return GateInputs(state_columns(st), self.tables, float(t0_s))
 
     def reaction(self, n: int) -> np.ndarray:
         """(n,) reaction times [s] of n rows, the ego's first."""

@@ -23,6 +23,7 @@ An unavoidable overlap (rho > 0 under every candidate) with an actor that is not
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -70,16 +71,66 @@ def candidate_grid(
     """(C,) candidate accelerations [m/s^2] (sorted, unique, rounded to 1e-6, within
     [-max_brake, max_accel]) and the index of the nominal one: a coarse grid of n_coarse points
     over the limits, the nominal and its neighbourhood (-0.5, -0.2, +0.2), the last command and
-    the edges of the jerk band (+-jerk_step_mps2) around it. numpy (np.unique decides which of
-    +0.0 and -0.0 stays)."""
+    the edges of the jerk band (+-jerk_step_mps2) around it (`grid_kernel` of `grid_inputs`)."""
+    args = grid_inputs(
+        nominal_mps2, prev_mps2, max_brake_mps2, max_accel_mps2, jerk_step_mps2, n_coarse
+    )
+    grid, i_nom = grid_kernel(*args)
+    return grid, int(i_nom)
+
+
+def grid_inputs(
+    nominal_mps2: float,
+    prev_mps2: float,
+    max_brake_mps2: float,
+    max_accel_mps2: float,
+    jerk_step_mps2: float,
+    n_coarse: int,
+) -> tuple[np.ndarray, float, float, float, float]:
+    """`grid_kernel`'s arguments: the coarse grid (numpy's linspace over the limits, cached),
+    the nominal and the last command clipped to the limits, the jerk step and the clipped
+    nominal rounded to 1e-6 by Python's `round` (the value the nominal index is nearest to)."""
     lo, hi = -max_brake_mps2, max_accel_mps2
     nom = min(max(nominal_mps2, lo), hi)
     prev = min(max(prev_mps2, lo), hi)
-    near = nom + np.array([-0.5, -0.2, 0.0, 0.2])
-    band = prev + jerk_step_mps2 * np.array([-1.0, 0.0, 1.0])
-    grid = np.concatenate([np.linspace(lo, hi, n_coarse), near, band, [nom]])
-    grid = np.unique(np.round(np.clip(grid, lo, hi), 6))
-    return grid, int(np.argmin(np.abs(grid - round(nom, 6))))
+    return _coarse(lo, hi, n_coarse), nom, prev, jerk_step_mps2, round(nom, 6)
+
+
+@functools.lru_cache(maxsize=64)
+def _coarse(lo: float, hi: float, n: int) -> np.ndarray:
+    """numpy's linspace(lo, hi, n) [m/s^2] (the ego's limits rarely change: cached, read-only)."""
+    grid = np.linspace(lo, hi, n)
+    grid.flags.writeable = False
+    return grid
+
+
+@njit(cache=True)
+def grid_kernel(
+    coarse: np.ndarray, nom: float, prev: float, jerk_step: float, nom_rounded: float
+) -> tuple[np.ndarray, int]:
+    """(sorted unique rounded grid, index of the value nearest `nom_rounded`) of the coarse grid
+    (n,) [m/s^2], clipped to its ends, with the nominal's and the jerk band's points added. The
+    rounding is numpy's `round(x, 6)` (rint(x * 1e6) / 1e6); a -0.0 is stored as +0.0."""
+    lo, hi = coarse[0], coarse[-1]
+    n = coarse.shape[0]
+    values = np.empty(n + 8)
+    values[:n] = coarse
+    extra = (nom - 0.5, nom - 0.2, nom, nom + 0.2, nom, prev - jerk_step, prev, prev + jerk_step)
+    for k in range(8):
+        values[n + k] = extra[k]
+    for k in range(values.shape[0]):
+        values[k] = np.rint(min(max(values[k], lo), hi) * 1e6) / 1e6 + 0.0
+    values.sort()
+    keep = np.ones(values.shape[0], dtype=np.bool_)
+    for k in range(1, values.shape[0]):
+        keep[k] = values[k] != values[k - 1]
+    grid = values[keep]
+    best, i_nom = np.inf, 0
+    for k in range(grid.shape[0]):
+        d = abs(grid[k] - nom_rounded)
+        if d < best:
+            best, i_nom = d, k
+    return grid, i_nom
 
 
 @njit(cache=True)

@@ -7,7 +7,9 @@ by name, so every rule kernel gets a few of these instead of long lists of posit
 - `Actors`: the observation's actors in lane terms (the junction, gap and cut-in rules);
 - `Bodies`: the rows the potential sees, cut-in ghosts included (pruning, escapes, selection);
 - `Ego`: the ego's row and its vehicle limits;
-- `RuleParams`: the policy's tuning as the kernels read it (`SffTuning.rule_params`).
+- `RuleParams`: the policy's tuning as the kernels read it (`SffTuning.rule_params`);
+- `PotentialTables`: what the ego's potential kernel needs besides the states (built once per
+  policy and map, `EgoPotential.tables`).
 
 All arrays are (N,) over actors or (L,) over lanes unless said otherwise; units in the names or
 in brackets.
@@ -21,11 +23,21 @@ import numpy as np
 
 from sffaudit.log import ActorStates, VehicleSpec
 from sffaudit.log.names import MOVING_MPS  # below it [m/s] an actor counts as stopped
+from sffaudit.sff.kernels.claims import LaneArrays
+from sffaudit.sff.kernels.ego_rho import SliceGrid
 
 RED, YELLOW = 0, 1  # LightState.RED, LightState.YELLOW (numba freezes module constants)
 FLAG_COLLIDED, FLAG_LANE_CHANGING = 2, 4  # ActorFlag.COLLIDED, ActorFlag.LANE_CHANGING
 
-__all__ = ["MOVING_MPS", "Actors", "Bodies", "Ego", "RoadTables", "RuleParams"]
+__all__ = [
+    "MOVING_MPS",
+    "Actors",
+    "Bodies",
+    "Ego",
+    "PotentialTables",
+    "RoadTables",
+    "RuleParams",
+]
 
 
 class RoadTables(NamedTuple):
@@ -166,3 +178,15 @@ class RuleParams(NamedTuple):
     path_lanes: int  # SffConfig.path_lanes: most lanes of the route path
     ego_reaction_s: float  # [s] the ego's reaction time in its claim
     other_reaction_s: float  # [s] the other actors' reaction time in theirs
+
+
+class PotentialTables(NamedTuple):
+    """The ego potential's constant inputs: procedure braking by ActorKind (K,) [m/s^2], the
+    procedure (brake-along-lane or brake-straight), the squared prune radius [m^2], the lane
+    table's arrays and the slice grid of the policy's SffConfig."""
+
+    brake_by_kind: np.ndarray
+    along_lane: bool
+    prune_r2: float
+    lanes: LaneArrays
+    grid: SliceGrid
