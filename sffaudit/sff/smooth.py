@@ -14,7 +14,8 @@ to the bounding box of B's support in A's frame. Slice weights w_k = dt for t_k 
 the one slice after the end, dt * (end + dt - t_k) / dt, so rho_eps is continuous in the stop
 time (hence in v) too; the exact potential has no such ramp slice. Gradients come from
 autograd through the whole claim construction (frame inverse, closed-form profile, lane frame);
-the soft step S is one autograd node with its closed-form derivative (`_SoftStep`). The
+the overlap integral of a (pair, slice) cell is one autograd node whose value and pose
+derivatives come from one numba pass (`kernels.smooth_overlap`, `_SmoothOverlap`). The
 (pair, slice) cells that contribute are picked without gradients by a numba kernel
 (`kernels.potential.smooth_hits`).
 """
@@ -29,38 +30,19 @@ from sffaudit.sff.claims import first_slice
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.kernels.claims import lane_args
 from sffaudit.sff.kernels.potential import smooth_hits
+from sffaudit.sff.kernels.smooth_overlap import overlap_grad
 from sffaudit.sff.lanes import LaneTable
 from sffaudit.sff.procedure import ProcedureRows, lane_frame, poses
 
 
-class _SoftStep(torch.autograd.Function):
-    """S(z / eps + 1/2), S the clamped smootherstep, with its closed-form derivative
-    S'(t) = 30 t^2 (1 - t)^2 / eps: one graph node instead of eight elementwise ones on the
-    (Q, n, n) quadrature tensors (the backward pass dominated the force's cost)."""
-
-    @staticmethod
-    def forward(ctx: torch.autograd.function.FunctionCtx, z: torch.Tensor, eps: float
-                ) -> torch.Tensor:
-        t = torch.clamp(z / eps + 0.5, 0.0, 1.0)
-        ctx.save_for_backward(t)
-        ctx.eps = eps
-        return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
-
-    @staticmethod
-    def backward(ctx: torch.autograd.function.FunctionCtx, grad: torch.Tensor
-                 ) -> tuple[torch.Tensor, None]:
-        (t,) = ctx.saved_tensors
-        u = t * (1.0 - t)
-        return grad * (30.0 / ctx.eps) * u * u, None
-
-
-def _soft_step(z: torch.Tensor, eps: float) -> torch.Tensor:
-    return _SoftStep.apply(z, eps)
-
-
 def smooth_pair_potential(
-    rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
-    ib: np.ndarray, xa: torch.Tensor, xb: torch.Tensor,
+    rows: ProcedureRows,
+    lanes: LaneTable | None,
+    config: SffConfig,
+    ia: np.ndarray,
+    ib: np.ndarray,
+    xa: torch.Tensor,
+    xb: torch.Tensor,
 ) -> torch.Tensor:
     """rho_eps (P,) [m^2 s] for row pairs (ia, ib) as a differentiable function of the states
     xa, xb (P, 4) = (px, py, yaw, v) (float64 tensors). Rows of a pair share t0_s. The
@@ -77,7 +59,9 @@ def smooth_pair_potential(
     def stop_elapsed(x: torch.Tensor, sel: np.ndarray) -> torch.Tensor:
         v = torch.clamp(x[:, 3], 0.0, None)
         return profile.stop_time(
-            v, torch.as_tensor(rows.a[sel]), torch.as_tensor(rows.reaction_s[sel]),
+            v,
+            torch.as_tensor(rows.a[sel]),
+            torch.as_tensor(rows.reaction_s[sel]),
             torch.as_tensor(rows.brake_mps2[sel]),
         )
 
@@ -93,8 +77,16 @@ def smooth_pair_potential(
     tau = t_k - t0[:, None]
     weight = dt * torch.clamp((end[:, None] - t_k) / dt + 1.0, 0.0, 1.0)
     # slice-pairs whose grown supports overlap, found without gradients
-    hit = smooth_hits(rows.kernel_rows, lane_args(lanes), ia, ib, tau.numpy(),
-                      (weight > 0).numpy(), 0.5 * eps, config.blend_m)
+    hit = smooth_hits(
+        rows.kernel_rows,
+        lane_args(lanes),
+        ia,
+        ib,
+        tau.numpy(),
+        (weight > 0).numpy(),
+        0.5 * eps,
+        config.blend_m,
+    )
     pp, qq = np.nonzero(hit)
     if pp.shape[0] == 0:
         return (xa.sum() + xb.sum()) * 0.0 + torch.zeros(p, dtype=torch.float64)
@@ -107,59 +99,92 @@ def smooth_pair_potential(
     ax, ay, ayaw = poses(rows, lanes, config.blend_m, tq, sel=ia[pp], x=xa[pp], tabs=tabs, frame=fa)
     bx, by, byaw = poses(rows, lanes, config.blend_m, tq, sel=ib[pp], x=xb[pp], tabs=tabs, frame=fb)
     area = _smooth_overlap(
-        ax[:, 0], ay[:, 0], ayaw[:, 0], torch.as_tensor(rows.half_len[ia[pp]]),
-        torch.as_tensor(rows.half_wid[ia[pp]]), bx[:, 0], by[:, 0], byaw[:, 0],
-        torch.as_tensor(rows.half_len[ib[pp]]), torch.as_tensor(rows.half_wid[ib[pp]]),
-        eps, config.quad_nodes,
+        ax[:, 0],
+        ay[:, 0],
+        ayaw[:, 0],
+        torch.as_tensor(rows.half_len[ia[pp]]),
+        torch.as_tensor(rows.half_wid[ia[pp]]),
+        bx[:, 0],
+        by[:, 0],
+        byaw[:, 0],
+        torch.as_tensor(rows.half_len[ib[pp]]),
+        torch.as_tensor(rows.half_wid[ib[pp]]),
+        eps,
+        config.quad_nodes,
     )
     pp_t, qq_t = torch.as_tensor(pp), torch.as_tensor(qq)
     contrib = area * weight[pp_t, qq_t]
     return torch.zeros(p, dtype=torch.float64).index_add(0, pp_t, contrib)
 
 
+class _SmoothOverlap(torch.autograd.Function):
+    """integral phi_A phi_B [m^2] of Q box pairs as one graph node: forward and the derivative
+    with respect to the six pose inputs from one numba pass (`kernels.smooth_overlap`)."""
+
+    @staticmethod
+    def forward(
+        ctx: torch.autograd.function.FunctionCtx,
+        pose_a: torch.Tensor,
+        pose_b: torch.Tensor,
+        half_a: np.ndarray,
+        half_b: np.ndarray,
+        eps: float,
+        nodes: int,
+    ) -> torch.Tensor:
+        g, w = np.polynomial.legendre.leggauss(nodes)
+        area, grad = overlap_grad(
+            np.ascontiguousarray(pose_a.detach().numpy()),
+            np.ascontiguousarray(pose_b.detach().numpy()),
+            half_a,
+            half_b,
+            eps,
+            g,
+            w,
+        )
+        ctx.save_for_backward(torch.from_numpy(grad))
+        return torch.from_numpy(area)
+
+    @staticmethod
+    def backward(
+        ctx: torch.autograd.function.FunctionCtx, out: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, None, None, None, None]:
+        (grad,) = ctx.saved_tensors
+        g = out[:, None] * grad
+        return g[:, :3], g[:, 3:], None, None, None, None
+
+
 def _smooth_overlap(
-    ax: torch.Tensor, ay: torch.Tensor, ayaw: torch.Tensor, ahl: torch.Tensor, ahw: torch.Tensor,
-    bx: torch.Tensor, by: torch.Tensor, byaw: torch.Tensor, bhl: torch.Tensor, bhw: torch.Tensor,
-    eps: float, nodes: int,
+    ax: torch.Tensor,
+    ay: torch.Tensor,
+    ayaw: torch.Tensor,
+    ahl: torch.Tensor,
+    ahw: torch.Tensor,
+    bx: torch.Tensor,
+    by: torch.Tensor,
+    byaw: torch.Tensor,
+    bhl: torch.Tensor,
+    bhw: torch.Tensor,
+    eps: float,
+    nodes: int,
 ) -> torch.Tensor:
-    """integral phi_A phi_B [m^2] for Q box pairs (all inputs (Q,))."""
-    ca, sa = torch.cos(ayaw), torch.sin(ayaw)
-    rx, ry = bx - ax, by - ay
-    dx = ca * rx + sa * ry  # B's centre in A's frame
-    dy = -sa * rx + ca * ry
-    dth = byaw - ayaw
-    cb, sb = torch.cos(dth), torch.sin(dth)
-    gx = torch.abs(cb) * (bhl + eps / 2) + torch.abs(sb) * (bhw + eps / 2)
-    gy = torch.abs(sb) * (bhl + eps / 2) + torch.abs(cb) * (bhw + eps / 2)
-    xa_max, ya_max = ahl + eps / 2, ahw + eps / 2
-    x0 = torch.maximum(-xa_max, dx - gx)
-    x1 = torch.minimum(xa_max, dx + gx)
-    y0 = torch.maximum(-ya_max, dy - gy)
-    y1 = torch.minimum(ya_max, dy + gy)
-    hx = torch.clamp(0.5 * (x1 - x0), 0.0, None)
-    hy = torch.clamp(0.5 * (y1 - y0), 0.0, None)
-    g, w = np.polynomial.legendre.leggauss(nodes)
-    g, w = torch.as_tensor(g), torch.as_tensor(w)
-    px = (0.5 * (x0 + x1))[:, None, None] + hx[:, None, None] * g[None, :, None]
-    py = (0.5 * (y0 + y1))[:, None, None] + hy[:, None, None] * g[None, None, :]
-    phi_a = _soft_step(ahl[:, None, None] - torch.abs(px), eps) * _soft_step(
-        ahw[:, None, None] - torch.abs(py), eps
-    )
-    qx, qy = px - dx[:, None, None], py - dy[:, None, None]
-    ux = cb[:, None, None] * qx + sb[:, None, None] * qy
-    uy = -sb[:, None, None] * qx + cb[:, None, None] * qy
-    phi_b = _soft_step(bhl[:, None, None] - torch.abs(ux), eps) * _soft_step(
-        bhw[:, None, None] - torch.abs(uy), eps
-    )
-    ww = w[:, None] * w[None, :]
-    return hx * hy * torch.einsum("qij,ij->q", phi_a * phi_b, ww)
+    """integral phi_A phi_B [m^2] for Q box pairs (all inputs (Q,); the half sizes carry no
+    gradient)."""
+    half_a = np.ascontiguousarray(torch.stack([ahl, ahw], 1).detach().numpy())
+    half_b = np.ascontiguousarray(torch.stack([bhl, bhw], 1).detach().numpy())
+    pose_a = torch.stack([ax, ay, ayaw], 1)
+    pose_b = torch.stack([bx, by, byaw], 1)
+    return _SmoothOverlap.apply(pose_a, pose_b, half_a, half_b, eps, nodes)
 
 
 def smooth_grads(
-    rows: ProcedureRows, lanes: LaneTable | None, config: SffConfig, ia: np.ndarray,
+    rows: ProcedureRows,
+    lanes: LaneTable | None,
+    config: SffConfig,
+    ia: np.ndarray,
     ib: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rho_eps (P,), d rho_eps / d x_A (P, 4), d rho_eps / d x_B (P, 4), x = (px, py, yaw, v)."""
+
     def state(sel: np.ndarray) -> torch.Tensor:
         x = np.stack([rows.x[sel], rows.y[sel], rows.yaw[sel], rows.v[sel]], 1)
         return torch.tensor(x, dtype=torch.float64, requires_grad=True)

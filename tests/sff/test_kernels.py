@@ -27,7 +27,7 @@ from sffaudit.sff.kernels.geometry import distance, rect_area, stop_time
 from sffaudit.sff.lanes import frame_pose
 from sffaudit.sff.potential import spacetime_kernel
 from sffaudit.sff.procedure import poses
-from sffaudit.sff.smooth import _soft_step, smooth_pair_potential
+from sffaudit.sff.smooth import smooth_pair_potential
 
 BRAKE = 5.0
 
@@ -361,15 +361,3 @@ def test_ego_rho_for_rows_equals_the_sub_states_call(town, procedure):
     assert hits > 0
 
 
-def test_soft_step_closed_form_and_gradient():
-    """S(z / eps + 1/2) is the clamped smootherstep 6t^5 - 15t^4 + 10t^3, S(z) + S(-z) = 1,
-    and its hand-written backward pass agrees with finite differences."""
-    eps = 0.25
-    z = torch.linspace(-0.4, 0.4, 2001, dtype=torch.float64)
-    t = np.clip(z.numpy() / eps + 0.5, 0.0, 1.0)
-    np.testing.assert_allclose(_soft_step(z, eps).numpy(), 6 * t**5 - 15 * t**4 + 10 * t**3,
-                               rtol=0, atol=1e-14)
-    np.testing.assert_allclose((_soft_step(z, eps) + _soft_step(-z, eps)).numpy(), 1.0,
-                               atol=1e-14)
-    zz = (torch.linspace(-0.2, 0.2, 41, dtype=torch.float64) + 0.0013).requires_grad_(True)
-    assert torch.autograd.gradcheck(lambda q: _soft_step(q, eps), (zz,), eps=1e-7, atol=1e-6)
