@@ -6,13 +6,17 @@ Checks, per step with a recorded decision:
 - sff runs: the recorded rho with the binding actor equals rho recomputed from the states with
   the policy's own SFF parameters (from the run metadata);
 - rss runs: the recorded safe longitudinal distance to the binding actor equals the replayed
-  RSS check's.
+  RSS check's;
+- sff runs: the rationale cites exactly the decision's binding actor and potential ("rho = X
+  m2s with <kind> #id", X to its three printed digits) and cites no actor when none binds; with
+  the recomputation check above, a rationale the recomputation contradicts is flagged.
 A disagreement beyond `tol` (absolute + relative) flags the step: a log whose decisions do not
 follow from its states cannot be trusted.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -77,6 +81,44 @@ def _rss_check(log: RunLog, steps: pd.DataFrame, tol: float) -> tuple[np.ndarray
     return applicable, ok
 
 
+# "rho = 0.0123 m2s with car #12" as `policies.sff.rationale` writes it (rho_text: 3 digits)
+_CITED = re.compile(r"rho = ([-+0-9.eE]+|nan|inf) m2s with [a-z_]+ #(-?\d+)")
+
+
+def _rationale_check(log: RunLog, steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(applicable, ok) per step: the rationale's cited actor and potential are the decision's
+    binding actor and rho (relative 5e-3 + 1e-9 m^2 s: three significant digits)."""
+    T = len(steps)
+    applicable, ok = np.zeros(T, dtype=bool), np.ones(T, dtype=bool)
+    d = log.decisions
+    if d.empty or "rationale" not in d:
+        return applicable, ok
+    d = d.drop_duplicates("step", keep="last")
+    rows = np.searchsorted(steps["step"].to_numpy(), d["step"].to_numpy())
+    inside = rows < T
+    for r, text, actor, rho in zip(
+        rows[inside],
+        d["rationale"].to_numpy()[inside],
+        d["binding_actor"].to_numpy()[inside],
+        d["rho"].to_numpy(dtype=np.float64)[inside],
+        strict=True,
+    ):
+        if not isinstance(text, str) or not text:
+            continue
+        cited = _CITED.search(text)
+        applicable[r] = True
+        if int(actor) < 0:
+            ok[r] = cited is None
+        elif cited is None:
+            ok[r] = False
+        else:
+            value = float(cited.group(1))
+            ok[r] = int(cited.group(2)) == int(actor) and bool(
+                abs(value - rho) <= 5e-3 * abs(rho) + 1e-9
+            )
+    return applicable, ok
+
+
 def _sff_check(
     log: RunLog, ego_col: int, tol: float, max_checked: int = 300
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -122,6 +164,7 @@ def check_consistency(
         checks["rss_lon_safe_m"] = _rss_check(log, steps, tol)
     if log.meta.policy == "sff":
         checks["sff_rho"] = _sff_check(log, ego_col, tol)
+        checks["sff_rationale"] = _rationale_check(log, steps)
     for name, (app, ok) in checks.items():
         bad = app & ~ok
         per_step &= ~bad

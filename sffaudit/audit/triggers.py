@@ -23,13 +23,15 @@ from sffaudit.log.types import ActorFlag, StateSeries
 
 
 def _event(
-    step: int, t_s: float, tag: str, actor: int, x: float, y: float, detail: str
+    step: int, t_s: float, tag: str, actor: int, x: float, y: float, detail: str, ego_id: int
 ) -> AuditEvent:
+    """A trigger event: `actor` is the other actor, `other` the ego it concerns."""
     return AuditEvent(
         step=int(step),
         t_s=float(t_s),
         kind="trigger",
         actor=int(actor),
+        other=int(ego_id),
         x=float(x),
         y=float(y),
         detail=detail,
@@ -82,6 +84,7 @@ def detect_triggers(
                     ev.x,
                     ev.y,
                     f"#{ev.actor} ran a red light {dist(row, col):.1f} m from the ego",
+                    ego_id,
                 )
             )
         elif ev.kind == "lane_change" and series.lane[row, col] == series.lane[row, e]:
@@ -102,15 +105,16 @@ def detect_triggers(
                         ev.y,
                         f"#{ev.actor} cut in {ahead:.1f} m ahead of the ego"
                         + (" ignoring the surroundings" if forced else ""),
+                        ego_id,
                     )
                 )
-    out.extend(_sudden_braking(series, e, near_m, hard_brake_mps2))
+    out.extend(_sudden_braking(series, e, near_m, hard_brake_mps2, ego_id))
     out.extend(_junction_conflicts(series, pairs, road_map, ego_id, e))
     return sorted(out, key=lambda d: (d.step, d.detail))
 
 
 def _sudden_braking(
-    series: StateSeries, e: int, near_m: float, hard_brake_mps2: float
+    series: StateSeries, e: int, near_m: float, hard_brake_mps2: float, ego_id: int
 ) -> list[AuditEvent]:
     """Onsets of hard braking by an actor in the ego's corridor ahead; vectorised over (T, N)."""
     c, s = np.cos(series.yaw[:, e : e + 1]), np.sin(series.yaw[:, e : e + 1])
@@ -135,6 +139,7 @@ def _sudden_braking(
             series.y[r, col],
             f"#{series.ids[col]} braked at {series.accel[r, col]:.1f} m/s2, "
             f"{ahead[r, col]:.1f} m ahead of the ego",
+            ego_id,
         )
         for r, col in zip(rows, cols, strict=True)
     ]
@@ -182,6 +187,7 @@ def _junction_conflicts(
                 series.x[r, e],
                 series.y[r, e],
                 f"ego and #{other[k]} claim the same space in junction {j_e[k]}",
+                ego_id,
             )
         )
     return out

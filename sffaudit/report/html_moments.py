@@ -55,51 +55,77 @@ def _other_actor(result: AuditResult, moment: Mapping[str, Any], ego_id: int) ->
     return -1
 
 
-def _scenes(result: AuditResult) -> dict[int, tuple[str, bool]]:
-    """Moment index -> (PNG data URI, claimed sets drawn) for the most important moments."""
-    log = result.log
-    states, ego_id = log.states, int(log.meta.ego_id)
-    order = sorted(
-        range(len(result.moments)),
-        key=lambda i: (MOMENT_PRIORITY.get(str(result.moments[i].get("why")), 9), i),
-    )[:MAX_SCENES]
-    if not order or states.n_steps == 0:
-        return {}
-    renderer = SceneRenderer(RoadArt.from_road_map(log.road_map))
-    try:  # resample the lanes once for every claimed-set computation below
-        from sffaudit.sff import build_lane_table
+class SceneMaker:
+    """Draws scenes of one audit: the ego, one other actor and, where `sffaudit.sff` is
+    installed, both claimed sets (the lanes are resampled once for all pictures)."""
 
-        lanes: Any = build_lane_table(log.road_map)
-    except ImportError:
-        lanes = log.road_map
-    procedure = getattr(result.config, "sff_procedure", "brake-along-lane")
-    out: dict[int, tuple[str, bool]] = {}
-    for i in order:
-        moment = result.moments[i]
-        k = _state_row(states, int(moment.get("step", -1)))
+    def __init__(self, result: AuditResult) -> None:
+        log = result.log
+        self.result = result
+        self.renderer = SceneRenderer(RoadArt.from_road_map(log.road_map))
+        try:
+            from sffaudit.sff import build_lane_table
+
+            self.lanes: Any = build_lane_table(log.road_map)
+        except ImportError:
+            self.lanes = log.road_map
+        self.procedure = getattr(result.config, "sff_procedure", "brake-along-lane")
+
+    def draw(self, step: int, other: int) -> tuple[str, bool] | None:
+        """(PNG data URI, claimed sets drawn) of the scene at `step` with actor `other` (-1:
+        the ego alone); None when the step is not in the log."""
+        log = self.result.log
+        states, ego_id = log.states, int(log.meta.ego_id)
+        k = _state_row(states, step)
         if k < 0:
-            continue
+            return None
         snap = states.at(k)
         ego_row = snap.index_of(ego_id) if ego_id >= 0 else -1
-        other = _other_actor(result, moment, ego_id)
         other_row = snap.index_of(other) if other >= 0 else -1
         rows = [r for r in (ego_row, other_row) if r >= 0]
         claims = (
-            claimed_outlines(snap, rows, lanes, log.meta, procedure, float(states.t_s[k]))
+            claimed_outlines(snap, rows, self.lanes, log.meta, self.procedure, float(states.t_s[k]))
             if rows
             else None
         )
         title = f"step {int(states.steps[k])}  t = {float(states.t_s[k]):.2f} s"
-        out[i] = (renderer.render(snap, ego_row, other_row, title, claims), claims is not None)
+        return self.renderer.render(snap, ego_row, other_row, title, claims), claims is not None
+
+    def caption(self, other: int, with_claims: bool) -> str:
+        """The legend under a picture (HTML)."""
+        return (
+            f"<span style='color:{EGO_COLOR}'>■</span> ego "
+            f"<span style='color:{BINDING_COLOR}'>■</span> "
+            f"actor {esc(other) if other >= 0 else NA}"
+            + (
+                f"; shaded: claimed sets of the {esc(self.procedure)} procedure (union over time)"
+                if with_claims
+                else "; footprints only (sffaudit.sff not installed)"
+            )
+        )
+
+
+def _scenes(result: AuditResult, maker: SceneMaker) -> dict[int, tuple[str, bool]]:
+    """Moment index -> (PNG data URI, claimed sets drawn) for the most important moments."""
+    ego_id = int(result.log.meta.ego_id)
+    order = sorted(
+        range(len(result.moments)),
+        key=lambda i: (MOMENT_PRIORITY.get(str(result.moments[i].get("why")), 9), i),
+    )[:MAX_SCENES]
+    out: dict[int, tuple[str, bool]] = {}
+    for i in order:
+        moment = result.moments[i]
+        drawn = maker.draw(int(moment.get("step", -1)), _other_actor(result, moment, ego_id))
+        if drawn is not None:
+            out[i] = drawn
     return out
 
 
-def moments_section(result: AuditResult) -> str:
+def moments_section(result: AuditResult, maker: SceneMaker) -> str:
     """The `trace` section: every moment of `result.moments` in order."""
     dt_s = float(result.log.meta.dt_s)
-    scenes = _scenes(result)
+    scenes = _scenes(result, maker)
     ego_id = int(result.log.meta.ego_id)
-    procedure = getattr(result.config, "sff_procedure", "brake-along-lane")
     parts = []
     for i, moment in enumerate(result.moments):
         why = why_text(moment)
@@ -112,16 +138,7 @@ def moments_section(result: AuditResult) -> str:
         detail = moment.get("detail") or ""
         if i in scenes:
             uri, with_claims = scenes[i]
-            caption = (
-                f"<span style='color:{EGO_COLOR}'>■</span> ego "
-                f"<span style='color:{BINDING_COLOR}'>■</span> "
-                f"actor {esc(other) if other >= 0 else NA}"
-                + (
-                    f"; shaded: claimed sets of the {esc(procedure)} procedure (union over time)"
-                    if with_claims
-                    else "; footprints only (sffaudit.sff not installed)"
-                )
-            )
+            caption = maker.caption(other, with_claims)
             picture = (
                 f"<div><img alt='scene at step {step}' src='{uri}'>"
                 f"<div class='muted'>{caption}</div></div>"

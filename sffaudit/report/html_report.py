@@ -22,10 +22,11 @@ from sffaudit.report.fmt import (
     is_missing,
     margin_text,
 )
-from sffaudit.report.html_moments import moments_section
+from sffaudit.report.html_moments import SceneMaker, moments_section
 from sffaudit.report.html_parts import esc, kv_table, table
 from sffaudit.report.timeline import MARKER_COLORS, MARKER_LABELS, collect_markers, timeline_png
 from sffaudit.report.trace_md import truncation_note
+from sffaudit.report.triggers import triggers_section
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -288,6 +289,7 @@ def render_html(result: AuditResult, report_versions: Mapping[str, str], report_
         else "<span class='pill ok'>complete log</span>"
     )
     versions = ", ".join(f"{k} {v}" for k, v in sorted(report_versions.items()))
+    maker = SceneMaker(result)
     body = [
         f"<header><h1>Safety audit: {esc(log.path.name)}{status}</h1>"
         f"<div class='sub'>policy {esc(log.meta.policy)} · source {esc(log.meta.source)} · "
@@ -299,7 +301,8 @@ def render_html(result: AuditResult, report_versions: Mapping[str, str], report_
         _parameters(result),
         _timeline(result),
         _verdicts(result),
-        moments_section(result),
+        triggers_section(result, maker),
+        moments_section(result, maker),
         _consistency(result),
         _events(result),
         _audit_config(result),

@@ -1,6 +1,6 @@
 """Timeline plots of the ego: speed, acceleration (chosen and nominal), max safety potential and
 constraint margin, with events as vertical lines (collision red, red light black, arrival green,
-hard brake orange)."""
+hard brake orange, triggering condition purple)."""
 
 from __future__ import annotations
 
@@ -19,12 +19,14 @@ MARKER_COLORS: Mapping[str, str] = {
     "red_light": "#111111",
     "arrival": "#2ca02c",
     "hard_brake": "#ff7f0e",
+    "trigger": "#9467bd",
 }
 MARKER_LABELS: Mapping[str, str] = {
     "collision": "collision",
     "red_light": "red-light violation",
     "arrival": "arrival",
     "hard_brake": "hard brake",
+    "trigger": "triggering condition",
 }
 
 
@@ -43,7 +45,8 @@ def collect_markers(
     ego_id: int,
     dt_s: float,
 ) -> list[Marker]:
-    """Markers for the ego's collisions, red-light violations, arrivals and hard brakes.
+    """Markers for the ego's collisions, red-light violations, arrivals, hard brakes and
+    triggering conditions.
 
     Events are kept when they involve the ego (all events when there is no ego, ego_id < 0).
     Collisions come from the blame verdicts; hard brakes from events of kind `hard_brake` or,

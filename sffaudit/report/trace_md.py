@@ -20,6 +20,7 @@ from sffaudit.report.fmt import (
     number_rows,
     why_text,
 )
+from sffaudit.report.triggers import ego_triggers, trigger_rows
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -127,6 +128,14 @@ def render_trace(result: AuditResult) -> str:
         lines += ["No collision, constraint violation, hard brake or positive potential.", ""]
     for i, moment in enumerate(result.moments, start=1):
         lines += moment_lines(i, moment, dt_s)
+    triggers = ego_triggers(result)
+    lines += [f"## Triggering conditions ({len(triggers)})", ""]
+    if triggers:
+        header = ("step", "t [s]", "condition", "actor", "detail")
+        rows = ([md_escape(c) for c in row] for row in trigger_rows(result, triggers))
+        lines += [*_table(header, rows), ""]
+    else:
+        lines += ["No triggering condition was found.", ""]
     lines += [f"## Blame verdicts ({len(result.collisions)} collisions)", ""]
     if result.collisions:
         header = (

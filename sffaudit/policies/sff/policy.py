@@ -209,6 +209,9 @@ class SffPolicy:
             "n_near": float(near.n_within),
         }
         row_b, rho_b = binding_row(rows, src, rho[index], sel.binding, terms)
+        if row_b >= 0:  # the same pair under the nominal candidate (the rationale cites it)
+            _, rho_nom = binding_row(rows, src, rho[prep.nominal_index], sel.binding, {})
+            terms["rho_binding_nominal"] = rho_nom
         return self._decision(obs, nominal, a, steer, ego, row_b, rho_b, path, creeping, terms)
 
     # ------------------------------------------------------------------ pieces

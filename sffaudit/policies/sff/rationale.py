@@ -149,27 +149,42 @@ def rationale(
             return f"{why}: {a:+.1f} m/s2 (jerk-limited towards nominal {a_nom:+.1f})"
         return f"{why}: {a:+.1f} m/s2, rho = 0 with everyone"
     who = _who(st, e, row_b, terms)
+    with_who = f"rho = {rho_text(rho_b)} m2s with {who}"  # the decision's rho and actor
     if terms.get("cut_in", 0.0) > 0.0:  # the binding claim is the actor's cut-in ghost
-        rho_b = terms["cut_in_rho"]
-        who += ", signalling a lane change into my path (its claim placed there)"
+        with_who += (
+            ", signalling a lane change into my path (its claim placed there: rho = "
+            f"{rho_text(terms['cut_in_rho'])} m2s)"
+        )
     if creeping:
-        return f"creeping at {a:+.1f} m/s2 past stopped {who} (rho = {rho_b:.2f} m2s)"
+        return f"creeping at {a:+.1f} m/s2 past a stopped actor: {with_who}"
     if abs(a - a_nom) <= 1e-6:
-        return f"{why}: {a:+.1f} m/s2 as nominal, rho = {rho_b:.2f} m2s with {who}"
+        return f"{why}: {a:+.1f} m/s2 as nominal, {with_who}"
     if terms["n_admissible"] == 1 and a <= -max_brake_mps2 + 1e-6 and rho_b > 0:
         return (
             f"safety procedure: full brake at {a:+.1f} m/s2 instead of {a_nom:+.1f}, the "
-            f"overlap cannot be avoided: rho = {rho_b:.2f} m2s with {who}"
+            f"overlap cannot be avoided: {with_who}"
         )
     verb = (
         "braked" if a < min(a_nom, 0.0) - 1e-6 else ("accelerated" if a > a_nom + 1e-6 else "held")
     )
+    nominal_rho = terms.get("rho_binding_nominal", math.nan)
+    at_nominal = (
+        f"; the nominal would give rho = {rho_text(nominal_rho)} m2s with it"
+        if math.isfinite(nominal_rho) and nominal_rho != rho_b
+        else ""
+    )
     if terms["n_admissible"] == 0:
         return (
-            f"{verb} at {a:+.1f} m/s2 instead of {a_nom:+.1f} (least rise, every candidate "
-            f"raises rho): rho = {rho_b:.2f} m2s with {who}"
+            f"{verb} at {a:+.1f} m/s2 instead of {a_nom:+.1f} (no candidate keeps every "
+            f"potential from rising: the least rise): {with_who}{at_nominal}"
         )
-    return f"{verb} at {a:+.1f} m/s2 instead of {a_nom:+.1f}: rho = {rho_b:.2f} m2s with {who}"
+    return f"{verb} at {a:+.1f} m/s2 instead of {a_nom:+.1f}: {with_who}{at_nominal}"
+
+
+def rho_text(rho_m2s: float) -> str:
+    """A potential [m^2 s] as the rationale writes it: three significant digits, so that a
+    small positive potential never reads as 0 (`sffaudit.audit.consistency` parses it back)."""
+    return f"{rho_m2s:.3g}"
 
 
 def _who(st: ActorStates, e: int, row: int, terms: Mapping[str, Any]) -> str:
