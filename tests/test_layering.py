@@ -40,6 +40,7 @@ ALLOWED: dict[str, frozenset[str]] = {
         {"log", "sff", "rss", "simulator", "metrics", "predictor", "policies", "audit", "viz",
          "report", "record"}
     ),
+    "api": frozenset({"log", "audit"}),
     "cli": frozenset(
         {"log", "metrics", "predictor", "importers", "audit", "viz", "report", "record", "bench"}
     ),

@@ -91,6 +91,19 @@ class AuditResult:
     summary: Mapping[str, Any]
     timings_s: Mapping[str, float] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line with what the result holds (the dataclass repr printed every table)."""
+        n_fault = sum(1 for c in self.collisions if c.at_fault)
+        trusted = self.consistency.get("trusted") if self.consistency else None
+        return (
+            f"AuditResult({self.log.path.name}: {len(self.steps)} steps, "
+            f"{len(self.collisions)} collisions ({n_fault} with a party at fault), "
+            f"consistency {'trusted' if trusted else 'FLAGGED' if trusted is False else 'n/a'}; "
+            f".steps {len(self.steps)} x {len(self.steps.columns)}, .pairs {len(self.pairs)} rows, "
+            f".events {len(self.events)}, .collisions {len(self.collisions)}, "
+            f".metrics {len(self.metrics)}, .moments {len(self.moments)})"
+        )
+
     def one_line(self) -> str:
         m = self.metrics
 

@@ -67,6 +67,32 @@ class RunLog:
     # topic -> {"schema": schema name, "messages": count recovered}
     channels: dict[str, dict[str, Any]] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line (the dataclass repr printed every array: tens of KB in a notebook)."""
+        state = "truncated" if self.truncated else ("interrupted" if self.interrupted else "")
+        state = state or ("complete" if self.complete else "incomplete")
+        return (
+            f"RunLog({self.path.name}: policy {self.meta.policy}, seed {self.meta.seed}, "
+            f"{self.states.n_steps} steps x {self.states.n_actors} actors, "
+            f"{len(self.decisions)} decisions, {len(self.events)} events, {state})"
+        )
+
+    def states_long(self) -> pd.DataFrame:
+        """The states as a long table, one row per (step, actor) where the actor exists:
+        step, t_s [s], id, kind, x_m, y_m, yaw_rad, speed_mps, accel_mps2, steer_rad,
+        length_m, width_m, lane, flags; ordered by step, then id."""
+        s = self.states
+        rows, cols = np.nonzero(s.valid)
+        out = {"step": s.steps[rows], "t_s": s.t_s[rows], "id": s.ids[cols]}
+        names = {
+            "kind": "kind", "x": "x_m", "y": "y_m", "yaw": "yaw_rad", "speed": "speed_mps",
+            "accel": "accel_mps2", "steer": "steer_rad", "length": "length_m",
+            "width": "width_m", "lane": "lane", "flags": "flags",
+        }
+        for field_name, column in names.items():
+            out[column] = getattr(s, field_name)[rows, cols]
+        return pd.DataFrame(out)
+
     @property
     def ego_id(self) -> int:
         return int(self.meta.ego_id)

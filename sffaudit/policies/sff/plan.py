@@ -13,6 +13,8 @@ The gate's potential is the policy's (`sffaudit.sff.kernels.ego_rho.ego_rows_rho
 same kernel `EgoPotential.gate_blocked` calls). When a gate row has no lane in the lane table,
 the kernel leaves the gate undecided (`Plan.gate_pending`) and the caller decides it with
 `EgoPotential.gate_blocked` (which projects the row), then `hold_choice` and `nominal_accel`.
+The pure-pursuit point along the path (`lateral.pursuit_point`) is computed here too; a lane
+change's point (rare) is the caller's.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from sffaudit.policies.sff.junction import (
     JunctionHold,
     junction_hold,
 )
+from sffaudit.policies.sff.lateral import pursuit_point
 from sffaudit.policies.sff.nominal import (
     Nominal,
     RoutePath,
@@ -67,6 +70,7 @@ class Plan(NamedTuple):
     hold_m: float  # [m] front bumper to where the ego holds, inf none
     rule: int  # junction.HOLD_*
     gate_pending: bool
+    pursuit_xy: tuple[float, float]  # [m] the pure-pursuit point along the path
 
 
 @njit(cache=True)
@@ -95,12 +99,16 @@ def plan_step(
     lookahead_m: float,
     yellow: YellowMemory,
     gate: GateInputs,
+    pursuit_s_m: float,
 ) -> Plan:
     """The route path, ghosts, yellow decision, nominal and junction hold of the ego (row
     ego.row, at arc length s_m [m] on its lane) for route `route` (lanes) toward dest_lane,
-    looking lookahead_m [m] ahead, the lights `light_state` (G,) LightState by signal."""
+    looking lookahead_m [m] ahead, the lights `light_state` (G,) LightState by signal; and the
+    pure-pursuit point at arc length pursuit_s_m [m] of the ego's lane, continued along the
+    path (`lateral.pursuit_point`)."""
     e = ego.row
     path = route_path(road, route, actors.lane[e], s_m, dest_lane, lookahead_m, rules.path_lanes)
+    point = pursuit_point(road, path.lanes, actors.lane[e], pursuit_s_m)
     if rules.cut_in_cue_rad < 0.0:
         z = np.empty(0)
         ghosts = Ghosts(np.empty(0, np.int64), np.empty(0, np.int64), z, z.copy(), z.copy())
@@ -126,9 +134,9 @@ def plan_step(
             hold.gate_rows, gate.states, spec, gate.tables.lanes, accel, gate.t0_s, gate.tables.grid
         )
         if not ok:
-            return Plan(path, ghosts, memory, nom, hold, math.inf, HOLD_NONE, True)
+            return Plan(path, ghosts, memory, nom, hold, math.inf, HOLD_NONE, True, point)
         blocked = rho.max() > 0.0
     hold_m, rule = hold_choice(hold, blocked)
     if math.isfinite(hold_m):
         nom = nominal_accel(path, road, light_state, actors, ego, go, rules, hold_m)
-    return Plan(path, ghosts, memory, nom, hold, hold_m, rule, False)
+    return Plan(path, ghosts, memory, nom, hold, hold_m, rule, False, point)

@@ -172,6 +172,7 @@ class SffPolicy:
             tun.lookahead_m,
             self._yellow,
             self._potential.gate_inputs(st_obs, obs.t_s),
+            s_m + (tun.pursuit_gain_s * v + tun.pursuit_min_m),
         )
         path, self._yellow = plan.path, plan.yellow
         st, src = with_ghosts(st_obs, plan.ghosts)
@@ -196,7 +197,7 @@ class SffPolicy:
             creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2)
             index, creeping, hit_ids, hit_rho = creep_step(st, rows, grid, rho, sel, *creep_at)
         a = float(grid[index])
-        steer = self._steer(obs, path, v, spec, a, st_obs, e, lane, s_m)
+        steer = self._steer(obs, plan, v, spec, a, st_obs, e, lane, s_m)
         binder = None if sel.binding < 0 else bool(st.speed[rows[sel.binding + 1]] > MOVING_MPS)
         self._blocked_s = blocked_time(
             self._blocked_s, obs.dt_s, v, a_nom, a, binder, tun.creep_speed_mps
@@ -269,7 +270,7 @@ class SffPolicy:
     def _steer(
         self,
         obs: Observation,
-        path: RoutePath,
+        plan: Plan,
         v: float,
         spec: VehicleSpec,
         a: float,
@@ -278,7 +279,9 @@ class SffPolicy:
         lane: int,
         s_m: float,
     ) -> float:
-        """Pure pursuit (`lateral`); starts, continues or ends a lane change."""
+        """Pure pursuit (`lateral`); starts, continues or ends a lane change. Along the
+        path the pursuit point is the plan's (`plan.plan_step`, the same lookahead)."""
+        path = plan.path
         rm, tun = obs.road_map, self.tuning
         ld = tun.pursuit_gain_s * v + tun.pursuit_min_m
         if self._lc_target >= 0:
@@ -302,9 +305,9 @@ class SffPolicy:
             s_t = lane_change_s(rm, lane, s_m, self._lc_target)
             seq, lane_p = np.asarray(obs.route_lanes), self._lc_target
             s_p = s_t + max(ld, tun.lane_change_min_m)
+            point = pursuit_point(self._road, seq, lane_p, s_p)
         else:
-            seq, lane_p, s_p = path.lanes, lane, s_m + ld
-        point = pursuit_point(self._road, seq, lane_p, s_p)
+            point = plan.pursuit_xy
         return pure_pursuit(
             float(st.x[e]),
             float(st.y[e]),
