@@ -10,11 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import pandas as pd
-
 from sffaudit import atomic
 from sffaudit.errors import InputFileError
 from sffaudit.report import jsonsafe
+from sffaudit.report.parquet import write_parquet
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -30,10 +29,6 @@ REPORT_FILES = (
     "report.html",
     "run.rrd",
 )
-
-
-def _parquet(df: pd.DataFrame, target: Path) -> Path:
-    return atomic.write_with(target, lambda tmp: df.to_parquet(tmp, index=False))
 
 
 def _events_doc(result: AuditResult) -> dict:
@@ -65,8 +60,8 @@ def write_report(result: AuditResult, out_dir: Path, *, rrd: bool = True) -> dic
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {
-        "audit.parquet": _parquet(result.steps, out_dir / "audit.parquet"),
-        "pairs.parquet": _parquet(result.pairs, out_dir / "pairs.parquet"),
+        "audit.parquet": write_parquet(result.steps, out_dir / "audit.parquet"),
+        "pairs.parquet": write_parquet(result.pairs, out_dir / "pairs.parquet"),
         "events.json": atomic.write_text(
             out_dir / "events.json", jsonsafe.dumps(_events_doc(result)) + "\n"
         ),

@@ -6,10 +6,12 @@ import json
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 
 from sffaudit.errors import InputFileError
 from sffaudit.report import REPORT_FILES, write_report
+from sffaudit.report.parquet import reviewer_frame
 
 
 def _strict_json(path):
@@ -29,9 +31,18 @@ def test_every_file_is_written_and_named(report_dir):
 
 
 def test_parquet_round_trips_the_tables(report_dir, result):
+    """The files hold the tables with nulls for "no actor" / "no TTC" and a unit per column."""
     out, _ = report_dir
     steps = pd.read_parquet(out / "audit.parquet")
-    pd.testing.assert_frame_equal(steps, result.steps.reset_index(drop=True))
+    pd.testing.assert_frame_equal(steps, reviewer_frame(result.steps.reset_index(drop=True)))
+    for name in ("ego_rho_actor", "ttc_actor", "rss_actor"):
+        assert not (steps[name] == -1).any()
+        assert steps[name].isna().sum() == int((result.steps[name] < 0).sum())
+    assert not np.isinf(steps.select_dtypes("float").to_numpy()).any()
+    schema = pq.read_schema(out / "audit.parquet")
+    assert schema.field("ego_speed_mps").metadata[b"unit"] == b"m/s"
+    assert schema.field("ego_max_rho").metadata[b"unit"] == b"m^2 s"
+    assert b"nulls" in schema.metadata[b"sffaudit"]
     pairs = pd.read_parquet(out / "pairs.parquet")
     assert len(pairs) == len(result.pairs) > 0
     np.testing.assert_array_equal(pairs["rho"].to_numpy(), result.pairs["rho"].to_numpy())

@@ -1,0 +1,98 @@
+"""`audit.parquet` and `pairs.parquet` as a reviewer's tools expect them: nulls for "not
+applicable" and the unit of every column in the schema.
+
+- an actor column (`*_actor`) holding -1 ("no actor") becomes a nullable Int64 with <NA>;
+- +-inf in a float column ("no TTC", "no pair", so no margin) becomes null;
+- every column's unit is in its field metadata (`unit`), from the name's suffix (`_m`, `_s`,
+  `_mps`, `_mps2`, `_mps3`, `_rad`) or the table below; the table's metadata (`sffaudit`) says
+  what a null means.
+
+The in-memory `AuditResult` tables keep their sentinels (-1, inf): the kernels and the report
+read them; only the files change.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sffaudit import atomic
+
+SUFFIX_UNITS = (
+    ("_mps3", "m/s^3"),
+    ("_mps2", "m/s^2"),
+    ("_mps", "m/s"),
+    ("_rad", "rad"),
+    ("_m", "m"),
+    ("_s", "s"),
+)
+NAMED_UNITS = {
+    "step": "step",
+    "ego_x": "m",
+    "ego_y": "m",
+    "ego_yaw": "rad",
+    "rho": "m^2 s",
+    "rho_next": "m^2 s",
+    "rho_rise": "m^2 s",
+    "ego_max_rho": "m^2 s",
+    "any_max_rho": "m^2 s",
+    "margin_a": "m^2",
+    "margin_b": "m^2",
+    "ego_min_margin": "m^2",
+    # the force is -d rho / d state: m^2 s per unit of the state component
+    "ego_force_px": "m s",
+    "ego_force_py": "m s",
+    "grad_a_px": "m s",
+    "grad_a_py": "m s",
+    "grad_a_yaw": "m^2 s/rad",
+    "grad_a_v": "m s^2",
+    "grad_b_px": "m s",
+    "grad_b_py": "m s",
+    "grad_b_yaw": "m^2 s/rad",
+    "grad_b_v": "m s^2",
+}
+NULL_MEANING = (
+    "null: not applicable (an *_actor column: no actor; a time to collision: none within the "
+    "horizon; a margin: no pair with positive potential)"
+)
+
+
+def unit_of(column: str) -> str:
+    """The unit of a column ('' for counts, flags, ids and text)."""
+    if column in NAMED_UNITS:
+        return NAMED_UNITS[column]
+    for suffix, unit in SUFFIX_UNITS:
+        if column.endswith(suffix):
+            return unit
+    return ""
+
+
+def reviewer_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """`df` with -1 actors and +-inf floats as nulls (a copy)."""
+    out = df.copy()
+    for name in out.columns:
+        col = out[name]
+        if name.endswith("_actor") and pd.api.types.is_integer_dtype(col):
+            out[name] = col.astype("Int64").mask(col < 0)
+        elif pd.api.types.is_float_dtype(col):
+            values = col.to_numpy(dtype=np.float64)
+            if np.isinf(values).any():
+                out[name] = np.where(np.isinf(values), np.nan, values)
+    return out
+
+
+def write_parquet(df: pd.DataFrame, target: Path) -> Path:
+    """Write `reviewer_frame(df)` atomically with per-column units."""
+    table = pa.Table.from_pandas(reviewer_frame(df), preserve_index=False)
+    fields = [
+        f.with_metadata({"unit": unit_of(f.name)}) if unit_of(f.name) else f for f in table.schema
+    ]
+    meta = dict(table.schema.metadata or {})
+    meta[b"sffaudit"] = json.dumps({"nulls": NULL_MEANING}).encode()
+    table = table.cast(pa.schema(fields, metadata=meta))
+    return atomic.write_with(target, lambda tmp: pq.write_table(table, tmp))
