@@ -1,4 +1,4 @@
-"""Oriented-box geometry over (T, N) state series: collision detection and time to collision.
+"""Oriented-box geometry over (T, N) state series: collision detection and the ego's criticality.
 
 Vectorised over steps and pairs: a bounding-circle broad phase over all pairs of all steps, then
 the separating-axis test only on the candidates.
@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from sffaudit.log.types import StateSeries
+from sffaudit.metrics.criticality import ego_criticality
 
 
 def box_overlap_sat(
@@ -136,43 +137,12 @@ def contact_onsets(contacts: dict[str, np.ndarray], gap_rows: int = 1) -> dict[s
     }
 
 
-def ego_ttc(
-    series: StateSeries, ego_col: int, horizon_s: float = 10.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Time to collision of the ego with the actors in its path, per step (T,).
-
-    Constant-velocity model in the ego frame: an actor counts when it is ahead, closing, and its
-    predicted lateral offset at contact is within the half-widths. TTC = bumper gap / closing
-    speed [s]; inf when nothing is closing within `horizon_s`. Returns (ttc_s, actor_id) with
-    actor_id -1 where inf.
-    """
-    T, N = series.valid.shape
-    ex, ey, eyaw = (
-        series.x[:, ego_col : ego_col + 1],
-        series.y[:, ego_col : ego_col + 1],
-        series.yaw[:, ego_col : ego_col + 1],
-    )
-    c, s = np.cos(eyaw), np.sin(eyaw)
-    dx, dy = series.x - ex, series.y - ey
-    x_rel = c * dx + s * dy
-    y_rel = -s * dx + c * dy
-    ev = series.speed[:, ego_col : ego_col + 1]
-    vx = series.speed * np.cos(series.yaw) - ev * c
-    vy = series.speed * np.sin(series.yaw) - ev * s
-    vx_rel = c * vx + s * vy
-    vy_rel = -s * vx + c * vy
-    half_l = 0.5 * (series.length + series.length[:, ego_col : ego_col + 1])
-    half_w = 0.5 * (series.width + series.width[:, ego_col : ego_col + 1])
-    gap = x_rel - half_l
-    closing = -vx_rel
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ttc = np.where((closing > 1e-3) & (gap > 0), gap / closing, np.inf)
-    lat_at = np.abs(y_rel + vy_rel * np.where(np.isfinite(ttc), ttc, 0.0))
-    ok = series.valid & (lat_at < half_w) & (ttc <= horizon_s)
-    ok[:, ego_col] = False
-    ok &= series.valid[:, ego_col : ego_col + 1]
-    ttc = np.where(ok, ttc, np.inf)
-    j = np.argmin(ttc, axis=1)
-    best = ttc[np.arange(T), j]
-    actor = np.where(np.isfinite(best), series.ids[j], -1)
-    return best, actor
+def ego_ttc(series: StateSeries, ego_col: int, horizon_s: float = 10.0) -> dict[str, np.ndarray]:
+    """Per-step criticality of the ego against every actor, each (T,): box-to-box time to
+    collision under constant velocity (`min_ttc_s`, `ttc_actor`) and constant acceleration
+    (`min_ttc_ca_s`, `ttc_ca_actor`), time headway (`min_thw_s`, `thw_actor`) and the
+    deceleration the ego needs to avoid its TTC partner (`drac_mps2`); definitions and units in
+    `sffaudit.metrics.criticality`. Crossing and oblique paths count as well as following; TTC
+    is 0 at steps where the boxes overlap and inf (actor -1) when nothing meets the ego within
+    `horizon_s`."""
+    return ego_criticality(series, ego_col, horizon_s)

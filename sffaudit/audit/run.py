@@ -26,6 +26,8 @@ from sffaudit.log import read
 from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.log.reader import RunLog
 from sffaudit.metrics import MetricContext, compute_metrics
+from sffaudit.metrics.comfort_signals import COLUMNS as COMFORT_COLUMNS
+from sffaudit.metrics.comfort_signals import ego_comfort_signals
 from sffaudit.sff import SffConfig
 
 
@@ -35,27 +37,29 @@ def audit_file(path: str | Path, config: AuditConfig | None = None) -> AuditResu
 
 
 def _ego_kinematics(log: RunLog, ego_col: int) -> pd.DataFrame:
+    """The ego's recorded kinematics plus its Savitzky-Golay filtered comfort signals
+    (`sffaudit.metrics.comfort_signals.COLUMNS`, jerk among them)."""
     s = log.states
     T = s.n_steps
+    cols = ("ego_x", "ego_y", "ego_yaw", "ego_speed_mps", "ego_accel_mps2", "ego_steer_rad")
     if ego_col < 0:
         nan = np.full(T, np.nan)
-        cols = ("ego_x", "ego_y", "ego_yaw", "ego_speed_mps", "ego_accel_mps2", "ego_steer_rad")
-        return pd.DataFrame({c: nan for c in cols} | {"ego_jerk_mps3": nan})
-    accel = s.accel[:, ego_col]
-    jerk = np.zeros(T)
-    if T > 1:
-        jerk[1:] = np.diff(accel) / np.maximum(np.diff(s.t_s), 1e-9)
-    return pd.DataFrame(
-        {
-            "ego_x": s.x[:, ego_col],
-            "ego_y": s.y[:, ego_col],
-            "ego_yaw": s.yaw[:, ego_col],
-            "ego_speed_mps": s.speed[:, ego_col],
-            "ego_accel_mps2": accel,
-            "ego_steer_rad": s.steer[:, ego_col],
-            "ego_jerk_mps3": jerk,
-        }
-    )
+        return pd.DataFrame({c: nan for c in (*cols, *COMFORT_COLUMNS)})
+    raw = dict(zip(cols, (s.x, s.y, s.yaw, s.speed, s.accel, s.steer), strict=True))
+    frame = {name: v[:, ego_col] for name, v in raw.items()}
+    filtered = {c: np.full(T, np.nan) for c in COMFORT_COLUMNS}
+    alive = np.flatnonzero(s.valid[:, ego_col])
+    if alive.size:  # the ego's own steps (it may spawn late or leave early)
+        span = slice(alive[0], alive[-1] + 1)
+        got = ego_comfort_signals(
+            s.t_s[span],
+            frame["ego_speed_mps"][span],
+            frame["ego_accel_mps2"][span],
+            frame["ego_yaw"][span],
+        )
+        for c in COMFORT_COLUMNS:
+            filtered[c][span] = got[c]
+    return pd.DataFrame(frame | filtered)
 
 
 def _decision_columns(log: RunLog) -> pd.DataFrame:
@@ -142,9 +146,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         rise_tol = None  # learned claims: no exact potential to test a rise on
         pruning: dict[str, int] = {}
     else:
-        pairs, any_max, pruning = recompute_pairs(
-            series, log.road_map, log.meta.specs, sff_config
-        )
+        pairs, any_max, pruning = recompute_pairs(series, log.road_map, log.meta.specs, sff_config)
         rise_tol = config.rise_tol_m2s
     pairs = mark_violations(pairs, series, config.violation_tol, rise_tol)
     lap("sff")
@@ -153,10 +155,11 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     steps = pd.concat([steps, ego_view(pairs, series, ego_id)], axis=1)
     steps["any_max_rho"] = any_max
     if ego_col >= 0:
-        ttc, ttc_actor = ego_ttc(series, ego_col, config.ttc_horizon_s)
+        steps = steps.assign(**ego_ttc(series, ego_col, config.ttc_horizon_s))
     else:
-        ttc, ttc_actor = np.full(series.n_steps, np.inf), np.full(series.n_steps, -1)
-    steps["min_ttc_s"], steps["ttc_actor"] = ttc, ttc_actor
+        for name in ("ttc", "ttc_ca", "thw"):
+            steps[f"min_{name}_s"], steps[f"{name}_actor"] = np.inf, -1
+        steps["drac_mps2"] = np.nan
     lap("ttc")
     rss_cols = None
     if config.rss and ego_col >= 0:

@@ -47,10 +47,55 @@ def accident_free_steps(ctx: MetricContext) -> tuple[float, bool]:
     return float(np.count_nonzero(steps < first)), True
 
 
-@REGISTRY.register("min_ttc_s", "s", "min", "Minimum time to collision of the ego with any actor.")
+def _finite_extreme(ctx: MetricContext, column: str, how: str) -> tuple[float, bool]:
+    if column not in ctx.steps:
+        return float("nan"), False
+    v = ctx.steps[column].to_numpy(dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return (float("inf") if how == "min" else float("nan")), False
+    return float(v.min() if how == "min" else v.max()), ctx.ego_id >= 0
+
+
+@REGISTRY.register(
+    "min_ttc_s",
+    "s",
+    "min",
+    "Minimum time to collision of the ego with any actor: first contact of the two boxes at "
+    "constant velocity (sffaudit.metrics.criticality.ttc_cv), crossing paths included.",
+)
 def min_ttc_s(ctx: MetricContext) -> tuple[float, bool]:
-    ttc = ctx.steps["min_ttc_s"].to_numpy()
-    finite = ttc[np.isfinite(ttc)]
-    return (
-        float(finite.min()) if finite.size else float("inf")
-    ), ctx.ego_id >= 0 and finite.size > 0
+    return _finite_extreme(ctx, "min_ttc_s", "min")
+
+
+@REGISTRY.register(
+    "min_ttc_ca_s",
+    "s",
+    "min",
+    "Minimum time to collision of the ego with any actor at constant acceleration "
+    "(sffaudit.metrics.criticality.ttc_ca).",
+)
+def min_ttc_ca_s(ctx: MetricContext) -> tuple[float, bool]:
+    return _finite_extreme(ctx, "min_ttc_ca_s", "min")
+
+
+@REGISTRY.register(
+    "min_thw_s",
+    "s",
+    "min",
+    "Minimum time headway of the ego: time to reach any actor's present box at constant "
+    "velocity (sffaudit.metrics.criticality.time_headway).",
+)
+def min_thw_s(ctx: MetricContext) -> tuple[float, bool]:
+    return _finite_extreme(ctx, "min_thw_s", "min")
+
+
+@REGISTRY.register(
+    "max_drac_mps2",
+    "m/s^2",
+    "max",
+    "Largest finite deceleration the ego required to avoid its TTC partner "
+    "(sffaudit.metrics.criticality.required_deceleration); unavoidable steps are left out.",
+)
+def max_drac_mps2(ctx: MetricContext) -> tuple[float, bool]:
+    return _finite_extreme(ctx, "drac_mps2", "max")

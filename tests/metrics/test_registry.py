@@ -36,6 +36,14 @@ def _ctx(ego_id: int = 0, n: int = 100) -> MetricContext:
             "ego_accel_mps2": np.r_[np.zeros(n - 10), np.full(10, -5.0)],
             "ego_jerk_mps3": np.r_[np.zeros(n - 10), -100.0, np.zeros(9)],
             "min_ttc_s": np.r_[np.full(n - 1, np.inf), 2.5],
+            "min_ttc_ca_s": np.r_[np.full(n - 1, np.inf), 2.0],
+            "min_thw_s": np.r_[np.full(n - 1, np.inf), 1.5],
+            "drac_mps2": np.r_[np.zeros(n - 2), 3.0, np.inf],
+            "ego_accel_f_mps2": np.r_[np.zeros(n - 10), np.full(10, -5.0)],
+            "ego_lat_accel_mps2": np.zeros(n),
+            "ego_jerk_mag_mps3": np.r_[np.zeros(n - 10), 100.0, np.zeros(9)],
+            "ego_yaw_rate_radps": np.zeros(n),
+            "ego_yaw_accel_radps2": np.zeros(n),
             "ego_max_rho": np.r_[np.zeros(n - 4), np.ones(4)],
             "ego_violation": np.r_[np.zeros(n - 2, bool), True, True],
             "rss_dangerous": np.r_[np.zeros(n - 4, bool), True, True, True, True],
@@ -73,6 +81,10 @@ def test_values_with_units() -> None:
     assert m["hard_brakes"].value == 1
     assert m["max_jerk_mps3"].value == 100
     assert m["min_ttc_s"].value == 2.5 and m["min_ttc_s"].unit == "s"
+    assert m["min_ttc_ca_s"].value == 2.0 and m["min_thw_s"].value == 1.5
+    assert m["max_drac_mps2"].value == 3.0  # the unavoidable (inf) step is left out
+    assert m["min_lon_accel_mps2"].value == -5.0
+    assert m["ego_is_comfortable"].value == 0.0  # -5 < nuPlan's -4.05, jerk 100 > 4.13
     assert m["time_rho_positive_s"].value == pytest.approx(0.2)
     assert m["ego_constraint_violations"].value == 2
     assert m["rss_dangerous_time_s"].value == pytest.approx(0.2)
