@@ -11,6 +11,8 @@ actually drives through from that step on, up to the lane where it next arrives 
 destination (an `arrival` event): that is the route the simulator planned for it, so a log of
 the `rss` policy replays with the frames the policy used. Beyond it (and after a lane change,
 which is not a successor) the frame follows the straightest successor, as in the policy.
+Each actor's previous lane (the policy's `Observation.previous_lane`) is the lane it drove
+before in the log (`lanes_before`); the world model's lane conflicts use it.
 
 `replay_rss_stepwise` is the plain step-by-step reference (`RssChecker` per step); the tests
 check that both agree exactly.
@@ -55,8 +57,26 @@ COLUMNS = (
     "rss_rule",
     "rss_accel_max_mps2",
     "rss_accel_min_mps2",
+    "rss_dangerous_ids",
 )
 MAX_ROUTE_LANES = 13
+
+
+def lanes_before(lanes: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(T, N) int64: for every log row and actor column of `lanes` (T, N) (valid (T, N)
+    bool), the lane the actor drove before its current one (-1 unknown: on its first lane, or
+    after an absence). Past rows only, as the policy's `Observation.previous_lane`."""
+    T, N = lanes.shape
+    a = np.where(valid, lanes, -2).astype(np.int64).T.reshape(-1)
+    col = np.repeat(np.arange(N), T)
+    new = np.ones(a.size, dtype=bool)
+    new[1:] = (a[1:] != a[:-1]) | (col[1:] != col[:-1])
+    run = np.cumsum(new) - 1
+    run_lane, run_col = a[new], col[new]
+    before = np.full(run_lane.size, -1, dtype=np.int64)
+    if run_lane.size > 1:
+        before[1:] = np.where(run_col[1:] == run_col[:-1], np.maximum(run_lane[:-1], -1), -1)
+    return before[run].reshape(N, T).T
 
 
 def ego_lanes(log: RunLog, ego_col: int) -> np.ndarray:
@@ -127,8 +147,24 @@ def _empty_frame(T: int) -> pd.DataFrame:
             "rss_rule": np.full(T, NO_OBJECT_RULE, object),
             "rss_accel_max_mps2": np.full(T, np.nan),
             "rss_accel_min_mps2": np.full(T, np.nan),
+            "rss_dangerous_ids": np.full(T, "", object),
         }
     )
+
+
+def dangerous_ids_text(
+    step: np.ndarray, dangerous: np.ndarray, object_id: np.ndarray, n_steps: int
+) -> np.ndarray:
+    """(n_steps,) object: the ids RSS finds dangerous at each step, ascending, as "3,17"
+    ("" for none), from rows (R,) with their `step` in [0, n_steps)."""
+    out = np.full(n_steps, "", dtype=object)
+    d = np.flatnonzero(dangerous)
+    if d.size:
+        order = np.lexsort((object_id[d], step[d]))
+        st, ids = step[d][order], object_id[d][order]
+        first, starts = np.unique(st, return_index=True)
+        out[first] = [",".join(map(str, p.tolist())) for p in np.split(ids, starts[1:])]
+    return out
 
 
 def _fill(
@@ -181,6 +217,7 @@ def _fill(
     rule = np.full(T, NO_OBJECT_RULE, dtype=object)
     rule[has] = [EVALUATOR_TEXT[int(e)] for e in lon_ev[r]]
     out["rss_rule"] = rule
+    out["rss_dangerous_ids"] = dangerous_ids_text(step, dangerous & ok[step], object_id, T)
     return out
 
 
@@ -195,7 +232,8 @@ def replay_rss(
     """RSS about the ego at every log row, batched: a (T,) DataFrame with `COLUMNS` (index
     0..T-1), or None without an ego. Distances [m], accelerations [m/s^2] signed; the numbers
     are those of `rss_actor` (most critical dangerous object, else the closest relevant one,
-    -1 and NaN if none). Rows where the ego is absent or off the map have rss_valid False."""
+    -1 and NaN if none); rss_dangerous_ids lists every object RSS finds dangerous ("3,17").
+    Rows where the ego is absent or off the map have rss_valid False."""
     s = log.states
     T = s.n_steps
     if ego_col < 0 or ego_col >= s.n_actors:
@@ -215,6 +253,8 @@ def replay_rss(
     near[:, e] = False
     near &= np.hypot(s.x - ex[:, None], s.y - ey[:, None]) <= range_m
     k, j = np.nonzero(near)
+    prev_all = lanes_before(s.lane, s.valid)
+    ego_prev = lanes_before(lanes[:, None], ok[:, None])
     ego = EgoSteps(
         ex,
         ey,
@@ -224,6 +264,7 @@ def replay_rss(
         s.width[:, e],
         np.maximum(lanes, 0),
         np.maximum(frame, 0),
+        ego_prev[:, 0],
     )
     rows = ObjectRows(
         k.astype(np.int64),
@@ -236,6 +277,7 @@ def replay_rss(
         s.length[k, j],
         s.width[k, j],
         s.lane[k, j].astype(np.int64),
+        prev_all[k, j],
     )
     sig = cache.signal_states(log.light_ids, log.lights) if log.lights.size else None
     cons = constellation_batch(cache, ego, rows, sig, corridor_m, range_m)
@@ -283,6 +325,8 @@ def replay_rss_stepwise(
     cache = WorldCache.of(log.road_map)
     lanes = ego_lanes(log, ego_col)
     routes = routes_ahead(log, ego_col, lanes)
+    prev_all = lanes_before(s.lane, s.valid)
+    prev_all[:, ego_col] = lanes_before(lanes[:, None], lanes[:, None] >= 0)[:, 0]
     checker = RssChecker(ego_dyn, other_dyn)
     out = _empty_frame(T)
     ego_id = int(s.ids[ego_col])
@@ -309,6 +353,7 @@ def replay_rss_stepwise(
             range_m,
             cache=cache,
             only_near=True,
+            previous_lanes=prev_all[k, s.valid[k]],
         )
         c = c.take(c.type != cs.NOT_RELEVANT)
         o = c.object_index

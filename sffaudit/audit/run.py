@@ -177,6 +177,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         ):
             steps[name] = np.nan
         steps["rss_rule"] = "not computed"
+        steps["rss_dangerous_ids"] = ""
     else:
         steps = pd.concat([steps, rss_cols], axis=1)
     lap("rss")

@@ -74,8 +74,14 @@ def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResul
     """World model + check of one observation: the relevant objects' RssResult and their
     centre distances to the ego [m] (the same construction the audit's replay batches)."""
     cons = build_constellations(
-        obs.states, obs.ego_index, obs.road_map, obs.route_lanes, obs.lights,
-        cache=cache, only_near=True,
+        obs.states,
+        obs.ego_index,
+        obs.road_map,
+        obs.route_lanes,
+        obs.lights,
+        cache=cache,
+        only_near=True,
+        previous_lanes=obs.previous_lane,
     )
     cons = cons.take(cons.type != NOT_RELEVANT)
     st, e = obs.states, obs.ego_index
@@ -93,8 +99,17 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
     r = res.response
     accel, steer = nominal.accel_mps2, nominal.steer_rad
     lat_speed_left = 0.0
-    row = int(binding_rows(np.zeros(res.n, np.int64), 1, res.dangerous, res.lon_current_m,
-                           res.lon_safe_m, dist_m, res.object_id)[0])
+    row = int(
+        binding_rows(
+            np.zeros(res.n, np.int64),
+            1,
+            res.dangerous,
+            res.lon_current_m,
+            res.lon_safe_m,
+            dist_m,
+            res.object_id,
+        )[0]
+    )
     parts = []
     if r.lon_max_mps2 < 0.0:
         accel = r.lon_min_mps2

@@ -2,10 +2,10 @@
 
 - a **frame**: the ego's lane followed by its route ahead (successor lanes; beyond the route, or
   after the first step that is not a successor, the straightest successor) as one centre-line
-  polyline of up to `horizon_m`; it changes only when the ego's lane or route does, so a run of
-  steps shares one frame;
-- a **path**: an object's own lane followed by straightest successors for `path_m`;
-- the **crossings** of a frame with a path: every (s on frame, s on path) where they cross;
+  polyline of `horizon_m` from the start of the ego's lane, through the junction at its end at
+  least; it changes only when the ego's lane or route does, so a run of steps shares one frame;
+- the frames' lanes and where each starts on its frame, as flat arrays for the kernels
+  (`frame_lanes`), and the road map's lane conflicts (`conflicts`, from `rss.conflicts`);
 - the **projection** of points onto a polyline (`project`): arc length, offset and heading.
 
 `WorldCache` is an explicit object (held by a policy for a run, or built by the replay for one
@@ -17,12 +17,14 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from sffaudit.log import LightState, RoadMap
 from sffaudit.log.roadmap import TURN_STRAIGHT
+from sffaudit.rss.conflicts import ConflictKernel, ConflictTables
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,9 +54,20 @@ class Polyline:
         seg_len = np.linalg.norm(d, axis=1)
         s0 = np.concatenate([[0.0], np.cumsum(seg_len)])[:-1]
         bx, by, br = _segment_blocks(np.ascontiguousarray(points, dtype=np.float64))
-        return cls(points, np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1]),
-                   np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]), seg_len, s0,
-                   np.arctan2(d[:, 1], d[:, 0]), on_junction, bx, by, br)
+        return cls(
+            points,
+            np.ascontiguousarray(a[:, 0]),
+            np.ascontiguousarray(a[:, 1]),
+            np.ascontiguousarray(d[:, 0]),
+            np.ascontiguousarray(d[:, 1]),
+            seg_len,
+            s0,
+            np.arctan2(d[:, 1], d[:, 0]),
+            on_junction,
+            bx,
+            by,
+            br,
+        )
 
 
 BLOCK_SEGMENTS = 16
@@ -150,10 +163,21 @@ def _project(pl_ax, pl_ay, pl_dx, pl_dy, pl_len, pl_s0, pl_h, bl_x, bl_y, bl_r, 
 
 def project(line: Polyline, x: np.ndarray, y: np.ndarray):
     """(s, d, heading) of points (M,) on `line` (see `_project`)."""
-    return _project(line.ax, line.ay, line.dx, line.dy, line.length, line.s0, line.heading,
-                    line.block_x, line.block_y, line.block_r, BLOCK_SEGMENTS,
-                    np.ascontiguousarray(x, dtype=np.float64),
-                    np.ascontiguousarray(y, dtype=np.float64))
+    return _project(
+        line.ax,
+        line.ay,
+        line.dx,
+        line.dy,
+        line.length,
+        line.s0,
+        line.heading,
+        line.block_x,
+        line.block_y,
+        line.block_r,
+        BLOCK_SEGMENTS,
+        np.ascontiguousarray(x, dtype=np.float64),
+        np.ascontiguousarray(y, dtype=np.float64),
+    )
 
 
 def straightest_successor(road_map: RoadMap, lane: int) -> int:
@@ -165,16 +189,21 @@ def straightest_successor(road_map: RoadMap, lane: int) -> int:
     return int(straight[0]) if straight.size else int(succ[0])
 
 
-def lane_chain(road_map: RoadMap, lane: int, route: tuple[int, ...], horizon_m: float,
-               max_lanes: int = 12) -> tuple[int, ...]:
+def lane_chain(
+    road_map: RoadMap, lane: int, route: tuple[int, ...], horizon_m: float, max_lanes: int = 12
+) -> tuple[int, ...]:
     """`lane`, then the route's lanes while each is a successor of the last, then straightest
-    successors, until `horizon_m` [m] or `max_lanes` lanes."""
+    successors, until `horizon_m` [m] from the start of `lane` or `max_lanes` lanes; but at
+    least one lane after `lane`, and never ending on a junction connector (so the junction at
+    the end of a long lane is in the frame, with the lane after it)."""
     rest = list(route)
     if lane in rest:
         rest = rest[rest.index(lane) + 1 :]
     lanes = [int(lane)]
     length = float(road_map.lane_length_m[lane])
-    while length < horizon_m and len(lanes) < max_lanes:
+    while len(lanes) < max_lanes:
+        if length >= horizon_m and len(lanes) > 1 and road_map.junction[lanes[-1]] < 0:
+            break
         succ = road_map.successors(lanes[-1])
         if succ.size == 0:
             break
@@ -214,43 +243,45 @@ def left_extent_m(road_map: RoadMap, lane: int) -> float:
     return ext
 
 
-@njit(cache=True)
-def _crossings(fax, fay, fdx, fdy, flen, fs0, pax, pay, pdx, pdy, plen, ps0):
-    """All crossings of two polylines' segments: (s on the first, s on the second) [m]."""
-    n, m = fax.shape[0], pax.shape[0]
-    out_e, out_o = [], []
-    for j in range(m):
-        pminx, pmaxx = min(pax[j], pax[j] + pdx[j]), max(pax[j], pax[j] + pdx[j])
-        pminy, pmaxy = min(pay[j], pay[j] + pdy[j]), max(pay[j], pay[j] + pdy[j])
-        for i in range(n):
-            if max(fax[i], fax[i] + fdx[i]) < pminx or min(fax[i], fax[i] + fdx[i]) > pmaxx:
-                continue
-            if max(fay[i], fay[i] + fdy[i]) < pminy or min(fay[i], fay[i] + fdy[i]) > pmaxy:
-                continue
-            den = fdx[i] * pdy[j] - fdy[i] * pdx[j]
-            if abs(den) <= 1e-9:
-                continue
-            ex, ey = pax[j] - fax[i], pay[j] - fay[i]
-            t = (ex * pdy[j] - ey * pdx[j]) / den
-            u = (ex * fdy[i] - ey * fdx[i]) / den
-            if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
-                out_e.append(fs0[i] + t * flen[i])
-                out_o.append(ps0[j] + u * plen[j])
-    return np.array(out_e, dtype=np.float64), np.array(out_o, dtype=np.float64)
-
-
 @dataclass(frozen=True, eq=False)
 class Frame:
-    """The ego frame: lanes, polyline, the ego lane's left extent [m] and width [m]."""
+    """The ego frame: lanes, polyline, the ego lane's left extent [m] and width [m]; lane_s0
+    (len(lanes),) [m] the arc length on the frame where each lane starts."""
 
     lanes: tuple[int, ...]
     line: Polyline
+    lane_s0: np.ndarray
     left_extent_m: float
     ego_lane_width_m: float
 
 
+class FrameLanes(NamedTuple):
+    """Every frame's lanes, CSR: frame f holds lanes[start[f]:start[f+1]], each beginning at
+    arc length s0 [m] on the frame (start (F+1,) int64, lanes (K,) int64, s0 (K,) float64)."""
+
+    start: np.ndarray
+    lanes: np.ndarray
+    s0: np.ndarray
+
+
+class LanePoints(NamedTuple):
+    """The road map's centre lines for projecting an object onto its own lane: points (P, 2)
+    [m], lane_start (L+1,) int64, s (P,) [m] arc length of each vertex on its lane; the discs
+    of each lane's inner segments in blocks of `BLOCK_SEGMENTS` (as `Polyline`'s), CSR:
+    lane l owns blocks block_start[l]:block_start[l+1] with centres block_x/y, radii block_r
+    [m]."""
+
+    points: np.ndarray
+    lane_start: np.ndarray
+    s: np.ndarray
+    block_start: np.ndarray
+    block_x: np.ndarray
+    block_y: np.ndarray
+    block_r: np.ndarray
+
+
 class WorldCache:
-    """Frames, lane paths and their crossings for one road map, built on first use."""
+    """Frames and the lane tables of one road map, built on first use."""
 
     @classmethod
     def of(cls, road_map: RoadMap) -> WorldCache:
@@ -259,22 +290,22 @@ class WorldCache:
         crossings already built; they depend on the map alone)."""
         return _shared_cache(road_map)
 
-    def __init__(self, road_map: RoadMap, horizon_m: float = 200.0, path_m: float = 80.0):
+    def __init__(self, road_map: RoadMap, horizon_m: float = 200.0):
         self.road_map = road_map
         self.horizon_m = horizon_m
-        self.path_m = path_m
         self.frames: list[Frame] = []
         self._frame_ids: dict[tuple[int, ...], int] = {}
         self._frame_of_route: dict[tuple[int, ...], int] = {}
-        self._paths: dict[int, Polyline] = {}
-        self._crossings: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._frame_lanes: FrameLanes | None = None
         rm = road_map
-        self.lane_in_junction = (rm.junction >= 0).astype(np.bool_)
         # stop lines per lane (CSR) for "the lane's stop line shows green"
         order = np.argsort(rm.stop_lane, kind="stable")
         self.stop_of_lane = order.astype(np.int64)
-        counts = np.bincount(rm.stop_lane, minlength=rm.n_lanes) if rm.stop_lane.size else (
-            np.zeros(rm.n_lanes, dtype=np.int64))
+        counts = (
+            np.bincount(rm.stop_lane, minlength=rm.n_lanes)
+            if rm.stop_lane.size
+            else (np.zeros(rm.n_lanes, dtype=np.int64))
+        )
         self.stop_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.stop_signal = rm.stop_signal.astype(np.int64)
         self.n_signals = int(rm.signal_junction.shape[0])
@@ -298,31 +329,55 @@ class WorldCache:
         if fid is None:
             fid = len(self.frames)
             rm = self.road_map
-            self.frames.append(Frame(lanes, chain_polyline(rm, lanes),
-                                     left_extent_m(rm, lanes[0]), float(rm.width_m[lanes[0]])))
+            s0 = np.concatenate([[0.0], np.cumsum(rm.lane_length_m[list(lanes)])[:-1]])
+            self.frames.append(
+                Frame(
+                    lanes,
+                    chain_polyline(rm, lanes),
+                    s0,
+                    left_extent_m(rm, lanes[0]),
+                    float(rm.width_m[lanes[0]]),
+                )
+            )
             self._frame_ids[lanes] = fid
         self._frame_of_route[key] = fid
         return fid
 
-    def path(self, lane: int) -> Polyline:
-        p = self._paths.get(lane)
-        if p is None:
-            p = chain_polyline(self.road_map, lane_chain(self.road_map, lane, (), self.path_m))
-            self._paths[lane] = p
-        return p
+    def frame_lanes(self) -> FrameLanes:
+        """`FrameLanes` of all frames built so far (rebuilt when a frame was added)."""
+        fl = self._frame_lanes
+        if fl is None or fl.start.shape[0] != len(self.frames) + 1:
+            counts = [len(f.lanes) for f in self.frames]
+            fl = FrameLanes(
+                np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+                np.array([ln for f in self.frames for ln in f.lanes], dtype=np.int64),
+                np.concatenate([f.lane_s0 for f in self.frames]) if self.frames else np.zeros(0),
+            )
+            self._frame_lanes = fl
+        return fl
 
-    def crossings(self, frame_id: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
-        """(s on the frame, s on the lane's path) [m] of every crossing, sorted by the latter."""
-        key = (frame_id, lane)
-        c = self._crossings.get(key)
-        if c is None:
-            f, p = self.frames[frame_id].line, self.path(lane)
-            se, so = _crossings(f.ax, f.ay, f.dx, f.dy, f.length, f.s0,
-                                p.ax, p.ay, p.dx, p.dy, p.length, p.s0)
-            order = np.lexsort((se, so))
-            c = (se[order], so[order])
-            self._crossings[key] = c
-        return c
+    @functools.cached_property
+    def lane_points(self) -> LanePoints:
+        """The road map's centre lines as `LanePoints` (contiguous float64 / int64)."""
+        rm = self.road_map
+        pts = np.ascontiguousarray(rm.points, dtype=np.float64)
+        blocks = [
+            _segment_blocks(np.ascontiguousarray(rm.lane_points(a), dtype=np.float64))
+            for a in range(rm.n_lanes)
+        ]
+        counts = [b[0].shape[0] for b in blocks]
+        return LanePoints(
+            pts,
+            rm.lane_start.astype(np.int64),
+            np.ascontiguousarray(rm.s, np.float64),
+            np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            *(np.concatenate([b[q] for b in blocks]) for q in range(3)),
+        )
+
+    @functools.cached_property
+    def conflicts(self) -> ConflictKernel:
+        """The road map's lane conflicts and zones (`rss.conflicts`), built on first use."""
+        return ConflictTables.of(self.road_map).kernel
 
     def signal_states(self, light_ids: np.ndarray, light_state: np.ndarray) -> np.ndarray:
         """(T, n_signals) int8 states by signal id (OFF where unknown) from (T, G) states of
@@ -339,7 +394,6 @@ class WorldCache:
         ok = (ids >= 0) & (ids < self.n_signals)
         out[:, ids[ok]] = light_state[:, ok]
         return out
-
 
 
 @functools.lru_cache(maxsize=4)

@@ -336,8 +336,9 @@ def scene_constellations(scene: dict) -> cs.Constellations:
             rows["other_leave_m"].append(max(0.0, o_leave - obj["lon"][0]))
         else:
             ego = scene["ego"]
-            c, gap = cs.relative_position(ego["lon"][0], ego["lon"][1], obj["lon"][0],
-                                          obj["lon"][1])
+            c, gap = cs.relative_position(
+                ego["lon"][0], ego["lon"][1], obj["lon"][0], obj["lon"][1]
+            )
             rows["lon_position"].append(int(cs.LON_CODE[c]))
             rows["lon_distance_m"].append(float(gap))
             el = lane_left[ego["lane"]]
@@ -364,3 +365,102 @@ def scene_constellations(scene: dict) -> cs.Constellations:
             speeds[f"{who}_lat_speed_min_mps"].append(v[2])
             speeds[f"{who}_lat_speed_max_mps"].append(v[3])
     return cs.Constellations.from_arrays(**rows, **speeds)
+
+
+# ------------------------------------------------------------------ intersections from geometry
+def _straddling_object(
+    obj_id: int,
+    kind: object,
+    first_lane: int,
+    lo: float,
+    hi: float,
+    bounds: list[float],
+    vel: tuple[float, float, float, float],
+):
+    """A vehicle occupying [lo, hi] [m] along a road of consecutive segments with boundaries
+    `bounds` (b0 < b1 < ...; segment k spans [b_k, b_k+1)): one occupied region per segment it
+    touches, so it may straddle the entry or the exit of the intersection segment."""
+    o = _object(obj_id, kind, first_lane, (0.0, 0.0), (1.0, 2.0), 4.0, vel)
+    regions = W.OccupiedRegionVector()
+    for k in range(len(bounds) - 1):
+        a, b = max(lo, bounds[k]), min(hi, bounds[k + 1])
+        if b <= a:
+            continue
+        seg_len = bounds[k + 1] - bounds[k]
+        reg = W.OccupiedRegion()
+        reg.segment_id = first_lane + k
+        reg.lon_range.minimum = phys.ParametricValue((a - bounds[k]) / seg_len)
+        reg.lon_range.maximum = phys.ParametricValue((b - bounds[k]) / seg_len)
+        reg.lat_range.minimum = phys.ParametricValue(0.25)
+        reg.lat_range.maximum = phys.ParametricValue(0.5)
+        regions.append(reg)
+    o.occupied_regions = regions
+    return o
+
+
+def _road_of(bounds: list[float], lane_id: int):
+    """A road area of Normal, Intersection, Normal segments between `bounds` (4 values)."""
+    area = W.RoadArea()
+    types = (W.RoadSegmentType.Normal, W.RoadSegmentType.Intersection, W.RoadSegmentType.Normal)
+    for k, typ in enumerate(types):
+        rs = W.RoadSegment()
+        rs.type = typ
+        rs.minimum_length_before_intersecting_area = phys.Distance(0.0)
+        rs.minimum_length_after_intersecting_area = phys.Distance(0.0)
+        ls = W.LaneSegment()
+        ls.id = lane_id + k
+        ls.driving_direction = W.LaneDrivingDirection.Positive
+        length = bounds[k + 1] - bounds[k]
+        ls.length.minimum = phys.Distance(length)
+        ls.length.maximum = phys.Distance(length)
+        ls.width.minimum = phys.Distance(4.0)
+        ls.width.maximum = phys.Distance(4.0)
+        rs.lane_segments.append(ls)
+        area.append(rs)
+    return area
+
+
+def intersection_world_model(time_index: int, ego_dyn: RssDynamics, items: list[dict]):
+    """An ad-rss WorldModel of intersection constellations. Each item: id, type
+    (cs.INTERSECTION_*), dyn (the object's RssDynamics), and for "ego" and "obj" a dict with
+    rear, front [m] (the vehicle's extent along its own lanes), zone_in, zone_out [m] (the
+    conflict area along the same coordinate) and v [m/s]: each vehicle gets its own road of
+    three segments (before the conflict area, the area as the intersection segment, after)."""
+    wm = W.WorldModel()
+    wm.time_index = time_index
+    wm.default_ego_vehicle_rss_dynamics = to_ad_dynamics(ego_dyn)
+    for it in items:
+        wc = W.Constellation()
+        wc.constellation_type = W.ConstellationType(int(it["type"]))
+        wc.ego_vehicle_rss_dynamics = to_ad_dynamics(ego_dyn)
+        wc.object_rss_dynamics = to_ad_dynamics(it["dyn"])
+        for who, road_id in (("ego", 100), ("obj", 200)):
+            g = it[who]
+            origin = min(g["rear"], g["zone_in"]) - 5.0
+            end = max(g["front"], g["zone_out"]) + 100.0
+            bounds = [0.0, g["zone_in"] - origin, g["zone_out"] - origin, end - origin]
+            vel = (g["v"], g["v"], 0.0, 0.0)
+            if who == "ego":
+                wc.ego_vehicle_road = _road_of(bounds, road_id)
+                wc.ego_vehicle = _straddling_object(
+                    1,
+                    W.ObjectType.EgoVehicle,
+                    road_id,
+                    g["rear"] - origin,
+                    g["front"] - origin,
+                    bounds,
+                    vel,
+                )
+            else:
+                wc.intersecting_road = _road_of(bounds, road_id)
+                wc.object = _straddling_object(
+                    it["id"],
+                    W.ObjectType.OtherVehicle,
+                    road_id,
+                    g["rear"] - origin,
+                    g["front"] - origin,
+                    bounds,
+                    vel,
+                )
+        wm.constellations.append(wc)
+    return wm

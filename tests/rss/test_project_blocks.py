@@ -77,6 +77,6 @@ def test_pruned_projection_on_town_frames() -> None:
     x = rng.uniform(-50, 400, 3000)
     y = rng.uniform(-50, 400, 3000)
     for lane in range(0, world.road_map.n_lanes, 7):
-        line = cache.path(lane)
+        line = cache.frames[cache.frame_id(lane, ())].line
         for got, want in zip(project(line, x, y), _scan(line, x, y), strict=True):
             np.testing.assert_array_equal(got, want)
