@@ -167,6 +167,41 @@ def to_frame_rows(
         out[2, i] = H[q] + uc * (H[q + 1] - H[q])
 
 
+@njit(cache=True, inline="always")
+def path_count(plane: np.ndarray, i: int) -> int:
+    """Number of valid path lanes (>= 0) of row i in plane (M, P)."""
+    n_valid = 0
+    for q in range(plane.shape[1]):
+        if plane[i, q] >= 0:
+            n_valid += 1
+    return n_valid
+
+
+@njit(cache=True, inline="always")
+def row_pose(
+    rm: np.ndarray, plane: np.ndarray, off: np.ndarray, n_valid: int, i: int, sigma: float,
+    blend_m: float, vstart: np.ndarray, step: np.ndarray, nseg: np.ndarray, C: np.ndarray,
+    N: np.ndarray, H: np.ndarray,
+) -> tuple[float, float, float]:
+    """Footprint centre x, y [m] and heading [rad] of procedure row i after arc length sigma
+    [m] (`fill_poses`, one pose; n_valid = `path_count(plane, i)`, lane tables as
+    `LaneArrays`). Inline, so a kernel looping over pairs pays no call per pose."""
+    yaw = rm[i, RYAW]
+    if rm[i, RALONG] == 0.0:
+        return (rm[i, RX] + sigma * math.cos(yaw), rm[i, RY] + sigma * math.sin(yaw),
+                yaw + 0.0 * sigma)
+    s_tot = rm[i, RS0] + sigma
+    j = 0
+    for q in range(1, plane.shape[1]):
+        if off[i, q] <= s_tot:
+            j += 1
+    j = max(min(j, n_valid - 1), 0)
+    lane_k = max(plane[i, j], 0)
+    w = math.exp(-sigma / blend_m)
+    x, y, h = frame_pose(vstart, step, nseg, C, N, H, lane_k, s_tot - off[i, j], rm[i, RD0] * w)
+    return x, y, h + rm[i, RE0] * w
+
+
 @njit(cache=True)
 def fill_poses(
     ra: RowArrays, i: int, blend_m: float, tau: np.ndarray, n: int, lt: LaneArrays,
@@ -175,25 +210,11 @@ def fill_poses(
     """Footprint centres [m] and headings [rad] of procedure row i at elapsed times tau[:n]
     [s] into out[0:3, :n] (`procedure.poses` for one row). brake-straight: along the current
     heading; brake-along-lane: at P(s0 + sigma, d0 w) with heading H + e0 w, w =
-    exp(-sigma / blend_m), sigma the braking profile's arc length. One call per row and slice
-    range, not per slice."""
+    exp(-sigma / blend_m), sigma the braking profile's arc length (`row_pose`). One call per
+    row and slice range, not per slice."""
     rm, plane, off = ra.rm, ra.plane, ra.off
     v, a, r, b = rm[i, RV], rm[i, RA], rm[i, RREACT], rm[i, RBRAKE]
-    yaw = rm[i, RYAW]
-    if rm[i, RALONG] == 0.0:
-        c, s = math.cos(yaw), math.sin(yaw)
-        for k in range(n):
-            sigma = distance(v, a, r, b, tau[k])
-            out[0, k] = rm[i, RX] + sigma * c
-            out[1, k] = rm[i, RY] + sigma * s
-            out[2, k] = yaw + 0.0 * sigma
-        return
-    n_path = plane.shape[1]
-    n_valid = 0
-    for q in range(n_path):
-        if plane[i, q] >= 0:
-            n_valid += 1
-    s0, d0, e0 = rm[i, RS0], rm[i, RD0], rm[i, RE0]
+    n_valid = path_count(plane, i)
     prev = -1.0
     for k in range(n):
         sigma = distance(v, a, r, b, tau[k])
@@ -201,20 +222,10 @@ def fill_poses(
             out[0, k], out[1, k], out[2, k] = out[0, k - 1], out[1, k - 1], out[2, k - 1]
             continue
         prev = sigma
-        s_tot = s0 + sigma
-        j = 0
-        for q in range(1, n_path):
-            if off[i, q] <= s_tot:
-                j += 1
-        j = max(min(j, n_valid - 1), 0)
-        lane_k = max(plane[i, j], 0)
-        w = math.exp(-sigma / blend_m)
-        x, y, h = frame_pose(
-            lt.vstart, lt.step, lt.nseg, lt.C, lt.N, lt.H, lane_k, s_tot - off[i, j], d0 * w
+        out[0, k], out[1, k], out[2, k] = row_pose(
+            rm, plane, off, n_valid, i, sigma, blend_m, lt.vstart, lt.step, lt.nseg, lt.C,
+            lt.N, lt.H,
         )
-        out[0, k] = x
-        out[1, k] = y
-        out[2, k] = h + e0 * w
 
 
 @njit(cache=True)

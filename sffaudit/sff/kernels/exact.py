@@ -26,16 +26,23 @@ motion phase is cut into up to 8 coarse pieces, each coarse piece into pieces sh
 the relative motion within one stays below the smallest half size; a (coarse or fine) piece is
 skipped only when the separating-axis gap of the exact poses at its two ends, minus how far any
 footprint point can move in between (padded rate, plus 0.05 m for lane joints), proves the
-footprints stay apart. Before any of that a sound screen (`exact_screen`) clears what it can
-cheaply, so the rule only sees suspect pieces: the window up to the first time the two could
+footprints stay apart, or when the directional bound of `exact_axis` does (the
+projections of the two footprints on one fixed edge normal stay apart: how far a point
+moves along that axis is bounded from the lane's heading there and the curvature, chord and
+joint bounds of the lanes the claim actually covers, so two cars in neighbouring parallel
+lanes keep their lateral gap whatever their speed). Before any of that a sound screen clears
+what it can cheaply, so the rule only sees suspect pieces: first, for all pairs in one loop
+with inline poses (`exact_axis.window_clear`), the whole window by the reach bound or by the
+directional bound on the one piece [t0, t_end) or on its four quarters (four to ten poses a
+pair); then per pair (`exact_screen`) the window up to the first time the two could
 touch (reach bound from the start poses, as `pairs.first_reachable_slice` in continuous
 time), spans of four coarse pieces whose two end nodes (all first-round nodes of a pair in
-one `fill_poses` call per row) pass the same gap-minus-motion test, and the final rest phase
+one `fill_poses` call per row) pass either gap-minus-motion test, and the final rest phase
 when the last node's gap exceeds the motion left; a cleared piece has area 0 at every
-instant, so rho is unchanged bit for bit (measured on both 5000-step town logs). Where an
-edge of the contact (area 0 on one side) lies inside a
-subinterval it is located (regula falsi on the separating-axis gap, which changes sign exactly
-there) and the subinterval split at it; otherwise a subinterval is accepted when
+instant, so rho is unchanged bit for bit (checked on both 5000-step town logs). Where an
+edge of the contact (area 0 on one side) lies inside a subinterval it is located (regula
+falsi on the separating-axis gap, which changes sign exactly there) and the subinterval split
+at it; otherwise a subinterval is accepted when
 |K7 - G3| <= rel_tol * max(|rho so far|, |K7|) or <= 1e-12 m^2 s, else bisected, up to depth 24.
 Error: |K7 - G3| is the error estimate of the cruder rule, so for a smooth area it bounds the
 accepted K7's error with a wide margin; it is an estimate, not a proof. A contact that starts
@@ -45,6 +52,13 @@ Measured on the 5000-step, 51-actor synthetic town log (straight lanes, actors o
 lines, so brake-along-lane moves exactly as brake-straight and the exact method is the
 reference), 19,066 pair-steps with rho > 0, rel_tol 1e-9: median relative error 2e-13, 99th
 percentile 1.2e-6; 28 contacts of rho <= 2.4e-5 m^2 s missed.
+
+Speed (thread CPU time of exact_pair_rho over all candidate pairs of the audit, on a shared
+2-core machine), 5000-step, 51-actor town logs `record --policy autopilot --aggression
+intermediate --seed 0` (115,467 candidate pair-steps, 1,901 with rho > 0) and `--seed 1`
+(129,720; 1,045): the zero pairs the reach bound does not clear (104,437; 110,398) cost 10.7
+(8.0) us a pair before the directional bound and 3.3 (3.1) us with it, 96 % of them cleared
+by `window_clear`; exact_pair_rho over the log 1.30 (1.04) s before, 0.47 (0.41) s with it.
 
 Two parked boxes: the area is constant and rho is area * (t_end - t0) up to rounding; no slice
 grid, no end effects.
@@ -70,9 +84,10 @@ from sffaudit.sff.kernels.claims import (
     LaneArrays,
     RowArrays,
 )
-from sffaudit.sff.kernels.exact_lane import DEPTH_CAP, MAX_PIECES, lane_pair
+from sffaudit.sff.kernels.exact_axis import N_BOUNDS, lane_bounds, window_clear
+from sffaudit.sff.kernels.exact_lane import DEPTH_CAP, MAX_PIECES, PIECE_SLACK_M, lane_pair
 from sffaudit.sff.kernels.exact_parts import straight_pair
-from sffaudit.sff.kernels.exact_screen import MAX_NODES, SCR_ROWS, clear_until
+from sffaudit.sff.kernels.exact_screen import MAX_NODES, SCR_ROWS, reach_clears
 from sffaudit.sff.kernels.pairs import REACH_SLACK_M, max_normal_rate
 
 
@@ -81,12 +96,12 @@ def _cannot_meet(
     rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float
 ) -> bool:
     """True only if rows a, b provably never overlap in [t0, t1): the reach bound
-    (`exact_screen.clear_until`) clears the whole window, with a slack of 1e-9 m when both
-    brake straight and 2 * REACH_SLACK_M when a row follows a lane. Never True if t0 precedes
-    a row's RT0."""
+    (`exact_screen.reach_clears`, the whole-window case of `clear_until`) clears the whole
+    window, with a slack of 1e-9 m when both brake straight and 2 * REACH_SLACK_M when a row
+    follows a lane. Never True if t0 precedes a row's RT0."""
     straight = rm[a, RALONG] == 0.0 and rm[b, RALONG] == 0.0
     slack = 1e-9 if straight else 2.0 * REACH_SLACK_M
-    return clear_until(rm, a, b, t0, t1, kappa, blend_m, slack) >= t1 and t1 > t0
+    return t1 > t0 and reach_clears(rm, a, b, t0, t1, kappa, blend_m, slack)
 
 
 @njit(cache=True)
@@ -133,20 +148,23 @@ def exact_pair_rho(
     pa = np.empty((6, kk))
     pb = np.empty((6, kk))
     area = np.empty(kk)
-    gaps = np.empty((2, kk))
+    gaps = np.empty((4, kk))
     ntau = np.empty((2, 9))
     stack = np.empty((DEPTH_CAP + 2, 4))
     scr = np.empty((SCR_ROWS, MAX_NODES))
+    bd = np.empty((2, N_BOUNDS))
+    lb = lane_bounds(lt)
+    apart = window_clear(ra, lt, lb, ia, ib, t0_s, t_end_s, blend_m, kappa, PIECE_SLACK_M)
     for q in range(p):
         a, b = min(ia[q], ib[q]), max(ia[q], ib[q])
         t0, t1 = t0_s[q], t_end_s[q]
-        if not t1 > t0 or _cannot_meet(rm, a, b, t0, t1, kappa, blend_m):
+        if not t1 > t0 or apart[q] or _cannot_meet(rm, a, b, t0, t1, kappa, blend_m):
             continue
         if rm[a, RALONG] == 0.0 and rm[b, RALONG] == 0.0:
             acc, _, tw = straight_pair(rm, a, b, t0, t1, brk, ev, inner, geo, buf)
         else:
-            acc, _, tw = lane_pair(ra, lt, a, b, t0, t1, blend_m, rel_tol, kappa, brk, tau,
-                                    pa, pb, area, gaps, ntau, stack, buf, scr)
+            acc, _, tw = lane_pair(ra, lt, a, b, t0, t1, blend_m, rel_tol, kappa, lb, brk,
+                                    tau, pa, pb, area, gaps, ntau, stack, buf, scr, bd)
         rho[q] = acc
         if acc > 0.0:
             t_worst[q] = tw

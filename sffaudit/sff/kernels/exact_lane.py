@@ -1,6 +1,7 @@
 """The along-lane part of the exact potential (`kernels.exact`): adaptive Gauss-Kronrod
 (3-point Gauss embedded in 7-point Kronrod) over the motion phases of two rows, poses from
-`claims.fill_poses`, on the pieces the sound screen (`exact_screen`) does not clear."""
+`claims.fill_poses`, on the pieces the sound screens (`exact_screen`, and the directional bound
+of `exact_axis` on spans, coarse and fine pieces) do not clear."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from sffaudit.sff.kernels.claims import (
     RowArrays,
     fill_poses,
 )
+from sffaudit.sff.kernels.exact_axis import LaneBounds, axis_clear, node_pair, row_bounds
 from sffaudit.sff.kernels.exact_parts import breakpoints, phases
 from sffaudit.sff.kernels.exact_screen import clear_until, fine_gaps, node_gaps, refine, sat_xy
 from sffaudit.sff.kernels.geometry import distance, rect_area
@@ -178,20 +180,26 @@ def _rest_clear(rm: np.ndarray, a: int, b: int, scr: np.ndarray, k: int, ntau: n
 @njit(cache=True)
 def lane_pair(
     ra: RowArrays, lt: LaneArrays, a: int, b: int, t0: float, t1: float, blend_m: float,
-    rel_tol: float, kappa: float, brk: np.ndarray, tau: np.ndarray, pa: np.ndarray,
-    pb: np.ndarray, area: np.ndarray, gaps: np.ndarray, ntau: np.ndarray, stack: np.ndarray,
-    buf: np.ndarray, scr: np.ndarray,
+    rel_tol: float, kappa: float, lb: LaneBounds, brk: np.ndarray, tau: np.ndarray,
+    pa: np.ndarray, pb: np.ndarray, area: np.ndarray, gaps: np.ndarray, ntau: np.ndarray,
+    stack: np.ndarray, buf: np.ndarray, scr: np.ndarray, bd: np.ndarray,
 ) -> tuple[float, float, float]:
     """(rho [m^2 s], largest overlap at a node [m^2], its time [s]) over [t0, t1) when a row
     brakes along a lane: adaptive Gauss-Kronrod (module docstring) on the pieces the screen
     (`exact_screen`) does not clear. Scratch: tau (2, K), pa, pb (6, K) (rows 0-2 piece ends,
-    3-5 nodes), area (K,), gaps (2, K) fine piece gaps, K = MAX_PIECES + 1; ntau (2, 9) node
-    times; stack (DEPTH_CAP + 2, 4); scr (SCR_ROWS, MAX_NODES) the coarse screen."""
+    3-5 nodes), area (K,), gaps (4, K) fine piece flags (row 0), gaps (row 1), arc lengths
+    [m] (rows 2, 3), K = MAX_PIECES + 1; ntau (2, 9) node times; stack (DEPTH_CAP + 2, 4); scr
+    (SCR_ROWS, MAX_NODES) the coarse screen; bd (2, exact_axis.N_BOUNDS) the rows'
+    directional bounds (`exact_axis.row_bounds` of lb), for the pieces (`exact_axis`)."""
     rm = ra.rm
+    ends_a, ends_b, node_a, node_b = pa[0:3], pb[0:3], pa[3:6], pb[3:6]
+    row_bounds(ra, lb, a, bd[0])
+    row_bounds(ra, lb, b, bd[1])
     t_c = clear_until(rm, a, b, t0, t1, kappa, blend_m, 2.0 * REACH_SLACK_M)  # [t0, t_c] clear
     if t_c >= t1:
         return 0.0, 0.0, math.nan
     t0a, t0b = rm[a, RT0], rm[b, RT0]
+    use_axis = t0 >= max(t0a, t0b) - EPS_T  # the directional bound needs sigma >= 0
     _, tsa, _, v1a = phases(rm, a)
     _, tsb, _, v1b = phases(rm, b)
     ga = displacement_rate(rm, a, kappa, blend_m)
@@ -206,7 +214,7 @@ def lane_pair(
     rot_b = 0.0 if rm[b, RALONG] == 0.0 else 1.5 * (kappa + abs(rm[b, RE0]) / blend_m)
     pt_a = ga + math.hypot(hla, hwa) * rot_a
     pt_b = gb + math.hypot(hlb, hwb) * rot_b
-    ends_a, ends_b, node_a, node_b = pa[0:3], pb[0:3], pa[3:6], pb[3:6]
+    scr_a, scr_b = scr[3:6], scr[6:9]
     nb = breakpoints(rm, a, b, t0, t1, brk)
     # the coarse nodes of all motion phases past t_c; every SPAN_STRIDE-th (and each phase's
     # last) is evaluated first, in one call per row
@@ -238,7 +246,10 @@ def lane_pair(
         if 0.5 * (scr[9, k0] + scr[9, k1] - move) <= PIECE_SLACK_M:
             refine(rm, a, b, scr, k0)
             refine(rm, a, b, scr, k1)
-        if 0.5 * (scr[9, k0] + scr[9, k1] - move) > PIECE_SLACK_M:
+        if 0.5 * (scr[9, k0] + scr[9, k1] - move) > PIECE_SLACK_M or use_axis and axis_clear(
+            node_pair(scr_a, scr_b, k0), node_pair(scr_a, scr_b, k1),
+            (scr[11, k0], scr[11, k1], scr[12, k0], scr[12, k1]), bd, blend_m, PIECE_SLACK_M,
+        ):
             for k in range(k0, k1):
                 scr[1, k] = 1.0
         else:
@@ -280,17 +291,34 @@ def lane_pair(
                 continue  # the footprints stay apart over the whole coarse piece
             refine(rm, a, b, scr, k)
             refine(rm, a, b, scr, k + 1)
-            if 0.5 * (scr[9, k] + scr[9, k + 1] - move) > PIECE_SLACK_M:
+            if 0.5 * (scr[9, k] + scr[9, k + 1] - move) > PIECE_SLACK_M or use_axis and axis_clear(
+                node_pair(scr_a, scr_b, k), node_pair(scr_a, scr_b, k + 1),
+                (scr[11, k], scr[11, k + 1], scr[12, k], scr[12, k + 1]), bd, blend_m,
+                PIECE_SLACK_M,
+            ):
                 continue
             nf = max(n_fine // n_coarse, 1)
             fine_gaps(ra, lt, a, b, blend_m, cu, cw, nf, tau, ends_a, ends_b, gaps[1])
+            for f in range(nf + 1):  # arc lengths at the fine nodes, for the axis test
+                gaps[2, f] = distance(rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE], tau[0, f])
+                gaps[3, f] = distance(rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE], tau[1, f])
+            # which fine pieces are clear, decided before the rule reuses the pose buffers
             for f in range(nf):
                 u0, w0 = cu + (cw - cu) * f / nf, cu + (cw - cu) * (f + 1) / nf
-                if w0 <= t_c:
-                    continue  # the reach bound clears this piece
                 move = pt_a * _motion(rm, a, u0, w0) + pt_b * _motion(rm, b, u0, w0)
-                if 0.5 * (gaps[1, f] + gaps[1, f + 1] - move) > PIECE_SLACK_M:
-                    continue  # ... and over this piece
+                gaps[0, f] = 1.0 if (
+                    w0 <= t_c  # the reach bound clears this piece
+                    or 0.5 * (gaps[1, f] + gaps[1, f + 1] - move) > PIECE_SLACK_M
+                    or use_axis and axis_clear(
+                        node_pair(ends_a, ends_b, f), node_pair(ends_a, ends_b, f + 1),
+                        (gaps[2, f], gaps[2, f + 1], gaps[3, f], gaps[3, f + 1]), bd, blend_m,
+                        PIECE_SLACK_M,
+                    )
+                ) else 0.0
+            for f in range(nf):
+                if gaps[0, f] != 0.0:
+                    continue  # ... the footprints stay apart over this piece
+                u0, w0 = cu + (cw - cu) * f / nf, cu + (cw - cu) * (f + 1) / nf
                 acc, best, t_best = _adaptive(
                     ra, lt, a, b, blend_m, rel_tol, u0, w0, acc, best, t_best, tau, ends_a,
                     ends_b, node_a, node_b, ntau, area, stack, buf,

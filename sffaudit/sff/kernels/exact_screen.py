@@ -3,11 +3,12 @@ pair's window provably hold no overlap, found without the adaptive rule (numba).
 
 Two bounds, both on the Euclidean distance D(t) >= 0 between the footprints A(t), B(t):
 
-- Reach (`clear_until`): from the rows' start poses (at RT0 <= t0), D(t) > 0 while the start
-  centre distance minus both circumradii minus 2 * `pairs.REACH_SLACK_M` exceeds
-  g_a sigma_a(t) + g_b sigma_b(t) (g = `pairs.displacement_rate`, sigma the arc length since
-  RT0, nondecreasing in t): the same bound as `pairs.first_reachable_slice` and
-  `exact._cannot_meet`, in continuous time (bisection keeps the lower end, so it stays sound).
+- Reach (`clear_until`; `reach_clears` for the whole window, without bisection): from the rows'
+  start poses (at RT0 <= t0), D(t) > 0 while the start centre distance minus both circumradii
+  minus 2 * `pairs.REACH_SLACK_M` exceeds g_a sigma_a(t) + g_b sigma_b(t) (g =
+  `pairs.displacement_rate`, sigma the arc length since RT0, nondecreasing in t): the same bound
+  as `pairs.first_reachable_slice` and `exact._cannot_meet`, in continuous time (bisection keeps
+  the lower end, so it stays sound).
 - Nodes (`node_gaps`, `fine_gaps` and the piece test of `exact_lane.lane_pair`): at each node,
   max(centre distance - both circumradii, `sat_gap`) <= D(t_k) (both are lower bounds). On a
   piece [u, w], with M(u, w) = p_a (s_a(w) - s_a(u)) + p_b (s_b(w) - s_b(u)) a bound on how far
@@ -79,6 +80,38 @@ def sat_xy(xa: float, ya: float, ha: float, hla: float, hwa: float, xb: float, y
     return best
 
 
+@njit(cache=True, inline="always")
+def _start_gap(rm: np.ndarray, a: int, b: int, t0: float, slack_m: float) -> float:
+    """Start centre distance of rows a, b minus both circumradii and slack_m [m]; -inf when
+    t0 [s] precedes a row's RT0 (nothing is proven then)."""
+    if t0 < rm[a, RT0] - EPS_T or t0 < rm[b, RT0] - EPS_T:
+        return -math.inf
+    rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
+    return math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad - slack_m
+
+
+@njit(cache=True, inline="always")
+def _reach(rm: np.ndarray, a: int, b: int, t: float, ga: float, gb: float) -> float:
+    """g_a sigma_a(t) + g_b sigma_b(t) [m] at absolute time t [s] (module docstring)."""
+    return (ga * distance(rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE], t - rm[a, RT0])
+            + gb * distance(rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE], t - rm[b, RT0]))
+
+
+@njit(cache=True)
+def reach_clears(
+    rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float,
+    slack_m: float,
+) -> bool:
+    """True exactly when `clear_until` (same arguments) returns t1 [s], without its bisection:
+    the reach bound clears the whole window [t0, t1]."""
+    gap = _start_gap(rm, a, b, t0, slack_m)
+    if not gap > 0.0:
+        return False
+    ga = displacement_rate(rm, a, kappa, blend_m)
+    gb = displacement_rate(rm, b, kappa, blend_m)
+    return _reach(rm, a, b, t1, ga, gb) < gap
+
+
 @njit(cache=True)
 def clear_until(
     rm: np.ndarray, a: int, b: int, t0: float, t1: float, kappa: float, blend_m: float,
@@ -88,25 +121,17 @@ def clear_until(
     (reach bound, module docstring, with `slack_m` [m] taken off the start gap); t0 when
     nothing is proven (then [t0, t0] is claimed only, which the callers never skip), t1 only
     when the whole window is clear."""
-    if t0 < rm[a, RT0] - EPS_T or t0 < rm[b, RT0] - EPS_T:
-        return t0
-    rad = math.hypot(rm[a, RHL], rm[a, RHW]) + math.hypot(rm[b, RHL], rm[b, RHW])
-    gap = math.hypot(rm[a, RX] - rm[b, RX], rm[a, RY] - rm[b, RY]) - rad - slack_m
-    if gap <= 0.0:
+    gap = _start_gap(rm, a, b, t0, slack_m)
+    if not gap > 0.0:
         return t0
     ga = displacement_rate(rm, a, kappa, blend_m)
     gb = displacement_rate(rm, b, kappa, blend_m)
-    va, aa, ra_, ba = rm[a, RV], rm[a, RA], rm[a, RREACT], rm[a, RBRAKE]
-    vb, ab, rb_, bb = rm[b, RV], rm[b, RA], rm[b, RREACT], rm[b, RBRAKE]
-    t0a, t0b = rm[a, RT0], rm[b, RT0]
-    if ga * distance(va, aa, ra_, ba, t1 - t0a) + gb * distance(vb, ab, rb_, bb, t1 - t0b) < gap:
+    if _reach(rm, a, b, t1, ga, gb) < gap:
         return t1
     lo, hi = t0, t1  # reach(lo) < gap (or lo == t0), reach(hi) >= gap
     for _ in range(REACH_ITERS):
         mid = 0.5 * (lo + hi)
-        reach = ga * distance(va, aa, ra_, ba, mid - t0a) + gb * distance(vb, ab, rb_, bb,
-                                                                           mid - t0b)
-        if reach < gap:
+        if _reach(rm, a, b, mid, ga, gb) < gap:
             lo = mid
         else:
             hi = mid
