@@ -60,16 +60,23 @@ class SceneMaker:
     installed, both claimed sets (the lanes are resampled once for all pictures)."""
 
     def __init__(self, result: AuditResult) -> None:
-        log = result.log
         self.result = result
-        self.renderer = SceneRenderer(RoadArt.from_road_map(log.road_map))
-        try:
-            from sffaudit.sff import build_lane_table
-
-            self.lanes: Any = build_lane_table(log.road_map)
-        except ImportError:
-            self.lanes = log.road_map
+        self._renderer: SceneRenderer | None = None
+        self._lanes: Any = None
         self.procedure = getattr(result.config, "sff_procedure", "brake-along-lane")
+
+    def _prepare(self) -> tuple[SceneRenderer, Any]:
+        """The renderer and the resampled lanes, built on the first picture."""
+        if self._renderer is None:
+            road_map = self.result.log.road_map
+            self._renderer = SceneRenderer(RoadArt.from_road_map(road_map))
+            try:
+                from sffaudit.sff import build_lane_table
+
+                self._lanes = build_lane_table(road_map)
+            except ImportError:
+                self._lanes = road_map
+        return self._renderer, self._lanes
 
     def draw(self, step: int, other: int) -> tuple[str, bool] | None:
         """(PNG data URI, claimed sets drawn) of the scene at `step` with actor `other` (-1:
@@ -79,17 +86,18 @@ class SceneMaker:
         k = _state_row(states, step)
         if k < 0:
             return None
+        renderer, lanes = self._prepare()
         snap = states.at(k)
         ego_row = snap.index_of(ego_id) if ego_id >= 0 else -1
         other_row = snap.index_of(other) if other >= 0 else -1
         rows = [r for r in (ego_row, other_row) if r >= 0]
         claims = (
-            claimed_outlines(snap, rows, self.lanes, log.meta, self.procedure, float(states.t_s[k]))
+            claimed_outlines(snap, rows, lanes, log.meta, self.procedure, float(states.t_s[k]))
             if rows
             else None
         )
         title = f"step {int(states.steps[k])}  t = {float(states.t_s[k]):.2f} s"
-        return self.renderer.render(snap, ego_row, other_row, title, claims), claims is not None
+        return renderer.render(snap, ego_row, other_row, title, claims), claims is not None
 
     def caption(self, other: int, with_claims: bool) -> str:
         """The legend under a picture (HTML)."""
