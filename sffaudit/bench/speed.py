@@ -2,7 +2,9 @@
 
 Measured on one process (one core): world steps/s without and with recording, each ego policy's
 cost per step, reading a log, auditing it (forces included) and writing its report; SUMO with
-collision checks (and with FCD output) and highway-env as peers, with ratios.
+collision checks (and with FCD output) and highway-env as peers, with ratios. Audits are timed
+warm (a second audit of the same log); the first audit in the process, which also loads the
+kernels from numba's cache, is given beside it.
 """
 
 from __future__ import annotations
@@ -13,11 +15,16 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sffaudit.bench.peers import highway_env_steps_per_second, sumo_steps_per_second
 from sffaudit.log.names import POLICIES
+
+if TYPE_CHECKING:
+    from sffaudit.audit import AuditConfig, AuditResult
+    from sffaudit.log import RunLog
 
 
 def machine_description() -> str:
@@ -115,11 +122,20 @@ def recording_steps_per_second(path: Path, steps: int = 5000, seed: int = 0) -> 
     return steps / wall
 
 
+def _timed_audit(run_log: RunLog, config: AuditConfig) -> tuple[float, AuditResult]:
+    """Wall time [s] of one audit of `run_log`, and its result."""
+    from sffaudit.audit import audit
+
+    t0 = time.perf_counter()
+    result = audit(run_log, config)
+    return time.perf_counter() - t0, result
+
+
 def run_speed_bench(
     steps: int = 2000, out_path: Path | None = None, echo: Callable[[str], None] = print
 ) -> str:
     """Run every measurement, return (and write to `out_path`) a Markdown table."""
-    from sffaudit.audit import AuditConfig, audit
+    from sffaudit.audit import AuditConfig
     from sffaudit.bench.world_cost import world_steps_per_second
     from sffaudit.log import read
     from sffaudit.record import record_run
@@ -163,20 +179,20 @@ def run_speed_bench(
             f"{read_s:.3f} s",
             f"{run_log.states.n_steps} steps x {run_log.states.n_actors} actors",
         )
-        t0 = time.perf_counter()
-        result = audit(run_log, AuditConfig())
-        audit_s = time.perf_counter() - t0
+        # the first audit in a process also loads (or compiles) the kernels: time it apart
+        first_s, result = _timed_audit(run_log, AuditConfig())
+        audit_s, result = _timed_audit(run_log, AuditConfig())
         add(
             "audit a log (exact SFF potentials with forces, RSS, blame)",
             f"{audit_s:.3f} s",
             f"{run_log.states.n_steps / audit_s:,.0f} steps/s "
-            f"vs recording {auto.steps_per_s:,.0f} steps/s",
+            f"vs recording {auto.steps_per_s:,.0f} steps/s; first audit in the process "
+            f"(kernels loaded) {first_s:.3f} s",
         )
         for stage, secs in result.timings_s.items():
             add(f"  audit stage: {stage}", f"{secs:.3f} s")
-        t0 = time.perf_counter()
-        grid = audit(run_log, AuditConfig(sff_integration="grid"))
-        grid_s = time.perf_counter() - t0
+        _timed_audit(run_log, AuditConfig(sff_integration="grid"))
+        grid_s, grid = _timed_audit(run_log, AuditConfig(sff_integration="grid"))
         add(
             "audit a log, grid potentials (approximation)",
             f"{grid_s:.3f} s",
