@@ -84,21 +84,12 @@ def _first_contact(
                                xb, yb, cb, sb, vb if ts_b > 0.0 else 0.0, lb, wb,
                                horizon_s)  # fmt: skip
     g0, pa, pb, rad, q0, q1, q2 = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6]
-    for k in range(4):  # the four axes: A long, A cross, B long, B cross
-        if k == 0:
-            nx, ny = ca, sa
-        elif k == 1:
-            nx, ny = -sa, ca
-        elif k == 2:
-            nx, ny = cb, sb
-        else:
-            nx, ny = -sb, cb
+    for k in range(4):  # the four separating axes
+        nx, ny = _axis(k, ca, sa, cb, sb)
         g0[k] = (xb - xa) * nx + (yb - ya) * ny
         pa[k] = ca * nx + sa * ny  # u_A . n
         pb[k] = cb * nx + sb * ny  # u_B . n
-        ra = 0.5 * la * abs(pa[k]) + 0.5 * wa * abs(-sa * nx + ca * ny)
-        rb = 0.5 * lb * abs(pb[k]) + 0.5 * wb * abs(-sb * nx + cb * ny)
-        rad[k] = ra + rb
+        rad[k] = _radius(nx, ny, ca, sa, la, wa) + _radius(nx, ny, cb, sb, lb, wb)
     # Pieces [t0, t1]: split at the stop times inside (0, horizon).
     c1 = ts_a if 0.0 < ts_a < horizon_s else horizon_s
     c2 = ts_b if 0.0 < ts_b < horizon_s else horizon_s
@@ -135,24 +126,34 @@ def _first_contact(
 
 
 @njit(cache=True, inline="always")
+def _axis(k, ca, sa, cb, sb):
+    """Separating axis k of two boxes with headings (ca, sa) and (cb, sb): 0 A's long axis,
+    1 A's cross axis, 2 B's long axis, 3 B's cross axis (unit vectors)."""
+    if k == 0:
+        return ca, sa
+    if k == 1:
+        return -sa, ca
+    if k == 2:
+        return cb, sb
+    return -sb, cb
+
+
+@njit(cache=True, inline="always")
+def _radius(nx, ny, c, s, length, width):
+    """Half extent [m] along the unit axis (nx, ny) of a box with heading (c, s)."""
+    return 0.5 * length * abs(c * nx + s * ny) + 0.5 * width * abs(-s * nx + c * ny)
+
+
+@njit(cache=True, inline="always")
 def _linear_contact(xa, ya, ca, sa, va, la, wa, xb, yb, cb, sb, vb, lb, wb, horizon_s):
     """First contact when both boxes move at constant velocity (the gap on each axis is
     linear in t): the latest entry into the axes' overlap intervals, if before every exit."""
     enter, leave = 0.0, horizon_s
     for k in range(4):
-        if k == 0:
-            nx, ny = ca, sa
-        elif k == 1:
-            nx, ny = -sa, ca
-        elif k == 2:
-            nx, ny = cb, sb
-        else:
-            nx, ny = -sb, cb
+        nx, ny = _axis(k, ca, sa, cb, sb)
         g0 = (xb - xa) * nx + (yb - ya) * ny
         g1 = vb * (cb * nx + sb * ny) - va * (ca * nx + sa * ny)
-        ra = 0.5 * la * abs(ca * nx + sa * ny) + 0.5 * wa * abs(-sa * nx + ca * ny)
-        rb = 0.5 * lb * abs(cb * nx + sb * ny) + 0.5 * wb * abs(-sb * nx + cb * ny)
-        r = ra + rb
+        r = _radius(nx, ny, ca, sa, la, wa) + _radius(nx, ny, cb, sb, lb, wb)
         if abs(g1) < 1e-12:
             if abs(g0) > r:
                 return math.inf
