@@ -66,3 +66,18 @@ def git_commit() -> str:
         return _release()
     dirty = _git(here, "status", "--porcelain", "--untracked-files=no")
     return head + ("+dirty" if dirty else "")
+
+
+@cache
+def source_digest() -> str:
+    """SHA-256 (hex, first 16) of every Python source of this package, by relative path: a
+    code version that also tells two dirty checkouts (or two installed copies) apart."""
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]

@@ -18,7 +18,7 @@ PACKAGES = ("sffaudit", "simulator")
 
 # Small helpers every part may import; each imports nothing but other leaves.
 LEAVES = frozenset(
-    {"sffaudit", "errors", "jit", "atomic", "provenance", "progress", "interrupt"}
+    {"sffaudit", "errors", "jit", "atomic", "provenance", "progress", "interrupt", "parallel"}
 )
 
 # part -> the parts it may import (besides itself and the leaves). Keep in step with the layer
@@ -38,11 +38,13 @@ ALLOWED: dict[str, frozenset[str]] = {
     "record": frozenset({"log", "simulator", "policies", "viz"}),
     "bench": frozenset(
         {"log", "sff", "rss", "simulator", "metrics", "predictor", "policies", "audit", "viz",
-         "report", "record"}
+         "report", "record", "fleet", "importers"}
     ),
     "api": frozenset({"log", "audit"}),
+    "fleet": frozenset({"log", "audit", "report"}),
     "cli": frozenset(
-        {"log", "metrics", "predictor", "importers", "audit", "viz", "report", "record", "bench"}
+        {"log", "metrics", "predictor", "importers", "audit", "viz", "report", "record", "bench",
+         "fleet"}
     ),
 }
 

@@ -12,6 +12,7 @@ import typer
 
 from sffaudit.cli.app import (
     FORMAT_HELP,
+    Backend,
     ClaimedSets,
     Format,
     app,
@@ -20,6 +21,7 @@ from sffaudit.cli.app import (
     echo_json,
     echo_table,
     first_run,
+    require_extra,
     shipped_predictor,
 )
 from sffaudit.errors import SffauditError
@@ -76,9 +78,17 @@ def audit_with_progress(
 
 @app.command()
 def audit(
-    file: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    files: Annotated[
+        list[Path],
+        typer.Argument(
+            help="An MCAP recording; or several, folders (every *.mcap below) and globs: a fleet."
+        ),
+    ],
     out: Annotated[
-        Path | None, typer.Option("-o", "--out", help="Report folder [default: reports/NAME].")
+        Path | None,
+        typer.Option(
+            "-o", "--out", help="Report folder [default: reports/NAME; a fleet: reports/fleet]."
+        ),
     ] = None,
     fmt: Annotated[
         Format, typer.Option("--format", help="text: one line; json: the summary on stdout.")
@@ -97,11 +107,21 @@ def audit(
             help="SFF potential: exact (continuous time) or grid (slice sum, approximate)."
         ),
     ] = "exact",
+    workers: Annotated[
+        int, typer.Option(help="A fleet: local processes (0 = all cores).", min=0)
+    ] = 0,
+    backend: Annotated[
+        Backend, typer.Option(help="A fleet: where logs are audited (ray: sffaudit\\[ray]).")
+    ] = "local",
+    address: Annotated[str | None, typer.Option(help="A fleet: Ray cluster address.")] = None,
 ) -> None:
-    """Recompute SFF and RSS for every step, explain decisions, assign blame, write the report."""
-    from sffaudit.audit import AuditConfig
+    """Recompute SFF and RSS for every step, explain decisions, assign blame, write the report.
 
-    out_dir = out if out is not None else Path("reports") / file.stem
+    Several logs (or a folder, or a glob) make a fleet: each log's report in OUT/logs/NAME,
+    the fleet tables and fleet.html in OUT; a rerun reuses every finished log."""
+    from sffaudit.audit import AuditConfig
+    from sffaudit.fleet.units import is_glob
+
     if claimed_sets == "predictor" and predictor is None:
         predictor = shipped_predictor()
     config = AuditConfig(
@@ -109,12 +129,56 @@ def audit(
         predictor_path=str(predictor) if claimed_sets == "predictor" else None,
         sff_integration=integration,
     )
+    if len(files) > 1 or files[0].is_dir() or (is_glob(str(files[0])) and not files[0].exists()):
+        if backend == "ray":
+            require_extra("ray", "ray", "--backend ray")
+        audit_fleet(files, out or Path("reports") / "fleet", config, workers, backend, address,
+                    rrd=rrd, fmt=fmt)  # fmt: skip
+        return
+    file = files[0]
+    out_dir = out if out is not None else Path("reports") / file.stem
     result, paths = audit_with_progress(file, config, out_dir, rrd=rrd)
     if fmt == "json":
         echo_json(result.summary)
     else:
         typer.echo(result.one_line())
         typer.echo(f"report: {paths['report.html']}")
+
+
+def audit_fleet(
+    files: list[Path],
+    out: Path,
+    config: Any,
+    workers: int,
+    backend: str,
+    address: str | None,
+    *,
+    rrd: bool,
+    fmt: str,
+) -> None:
+    """`audit` of several logs: a bar with ETA over the logs, then one line (or JSON)."""
+    from sffaudit.fleet import run_fleet
+    from sffaudit.fleet.units import discover
+
+    n = len(discover(files))
+    if first_run():
+        compile_notice()
+    with progress_bar(n, f"audit {n} logs") as update:
+
+        def on_progress(done: int, total: int, rec: dict[str, Any]) -> None:
+            update(done, total, description=f"audit {total} logs: {rec['name']}")
+
+        result = run_fleet(files, out, config, workers=workers, backend=backend,
+                           address=address, rrd=rrd, on_progress=on_progress)  # fmt: skip
+    if fmt == "json":
+        echo_json(result.meta)
+    else:
+        typer.echo(result.one_line())
+        typer.echo(f"report: {result.paths['fleet.html']}")
+    for failure in result.failures:
+        typer.echo(f"sffaudit: error: {failure['reason']}", err=True)
+    if result.failures:  # the others are audited and reported; the bad inputs exit 2
+        raise typer.Exit(2)
 
 
 @app.command()

@@ -10,8 +10,16 @@ from typing import Any
 from sffaudit.report.fmt import NA, fmt_num
 
 
+class Html(str):
+    """Markup built from escaped parts (a link around an escaped name): `esc` and `table`
+    pass it through as it is."""
+
+
 def esc(value: Any) -> str:
-    """HTML-escaped text of any value (quotes too, so it is safe inside attributes)."""
+    """HTML-escaped text of any value (quotes too, so it is safe inside attributes); `Html`
+    is already markup and is returned unchanged."""
+    if isinstance(value, Html):
+        return value
     return html.escape(str(value), quote=True)
 
 
