@@ -95,7 +95,7 @@ def kill_and_resume(logs: list[Path], out: Path, workers: int) -> tuple[int, dic
     target = max(1, len(logs) // 4)
     done = 0
     while proc.poll() is None:
-        done = len(list((out / "logs").glob("*/fleet_unit.json")))
+        done = len(list((out / "logs").glob("[!.]*/fleet_unit.json")))
         if done >= target:
             os.killpg(proc.pid, signal.SIGKILL)
             break

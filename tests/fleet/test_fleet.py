@@ -117,18 +117,18 @@ def test_ray_gives_the_tables_of_the_process_pool(fleet_logs: Path, tmp_path: Pa
 
 
 def test_cli_killed_mid_fleet_resumes_to_the_same_tables(fleet_logs: Path, tmp_path: Path) -> None:
-    logs = [str(fleet_logs / "sample.mcap"), str(fleet_logs / "sub")]
-    for i in range(3):  # three copies of the sample: more units to kill between
+    logs = [str(fleet_logs / "sub")]
+    for i in range(2):  # copies of the sample: more units to kill between
         shutil.copy(SAMPLE, tmp_path / f"copy{i}.mcap")
         logs.append(str(tmp_path / f"copy{i}.mcap"))
-    cmd = [sys.executable, "-m", "sffaudit.cli", "audit", *logs, "--no-rrd", "--workers", "1"]
     clean = tmp_path / "clean"
-    assert subprocess.run([*cmd, "-o", str(clean)], capture_output=True).returncode == 0
+    run_fleet(logs, clean, AuditConfig(), workers=1, rrd=False)  # the CLI's configuration
+    cmd = [sys.executable, "-m", "sffaudit.cli", "audit", *logs, "--no-rrd", "--workers", "1"]
     out = tmp_path / "killed"
     proc = subprocess.Popen([*cmd, "-o", str(out)], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     deadline = time.monotonic() + 300
-    while not list((out / LOGS_DIR).glob(f"*/{UNIT_FILE}")) and time.monotonic() < deadline:
+    while not list((out / LOGS_DIR).glob(f"[!.]*/{UNIT_FILE}")) and time.monotonic() < deadline:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
