@@ -4,7 +4,7 @@ moments read defensively (their dicts may lack keys) and collision verdicts."""
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -117,23 +117,24 @@ def number_rows(numbers: Any) -> list[tuple[str, str]]:
     )
 
 
-def fault_text(at_fault: Any) -> str:
-    """The at-fault actor list of a verdict as text ('none' when empty)."""
+def fault_text(at_fault: Any, name: Callable[[int], str] = str) -> str:
+    """The at-fault actor list of a verdict as text ('none' when empty); `name` writes an
+    actor id (the drive's own id, `actors.vehicle_id`)."""
     if at_fault is None:
         return "none"
     if isinstance(at_fault, (list, tuple, set, np.ndarray)):
-        ids = [str(int(a)) if isinstance(a, (int, np.integer)) else str(a) for a in at_fault]
+        ids = [name(int(a)) if isinstance(a, (int, np.integer)) else str(a) for a in at_fault]
         return ", ".join(ids) if ids else "none"
     return str(at_fault)
 
 
-def first_violator(collision: Collision) -> str:
+def first_violator(collision: Collision, name: Callable[[int], str] = str) -> str:
     """Who left the SFF constraint first, from the verdict's `violation_a`/`violation_b`;
     'none' if nobody did."""
     va, vb = collision.violation_a, collision.violation_b
     fa = va.first_step if va is not None else None
     fb = vb.first_step if vb is not None else None
-    a, b = collision.a_id, collision.b_id
+    a, b = name(collision.a_id), name(collision.b_id)
     if fa is None and fb is None:
         return "none"
     if fb is None or (fa is not None and fa < fb):
@@ -143,10 +144,10 @@ def first_violator(collision: Collision) -> str:
     return f"{a} and {b} (step {fa})"
 
 
-def margin_text(collision: Collision) -> str:
+def margin_text(collision: Collision, name: Callable[[int], str] = str) -> str:
     """Violation margins of a verdict: the min margin of each side over the blame window."""
     parts = [
-        f"{actor}: min {fmt_num(v.min_margin)} over {fmt_num(v.steps)} steps"
+        f"{name(actor)}: min {fmt_num(v.min_margin)} over {fmt_num(v.steps)} steps"
         for actor, v in (
             (collision.a_id, collision.violation_a),
             (collision.b_id, collision.violation_b),

@@ -4,13 +4,13 @@ sets of the ego and the actor the moment is about."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sffaudit.report.actors import actor_name, relabel, vehicle_id, with_vehicle_ids
 from sffaudit.report.fmt import (
-    NA,
     decision_rows,
     is_missing,
     moment_time_s,
@@ -56,8 +56,11 @@ def _other_actor(result: AuditResult, moment: Mapping[str, Any], ego_id: int) ->
 
 
 class SceneMaker:
-    """Draws scenes of one audit: the ego, one other actor and, where `sffaudit.sff` is
-    installed, both claimed sets (the lanes are resampled once for all pictures)."""
+    """Draws scenes of one audit: up to two highlighted actors (the first blue, the second red)
+    with their claimed sets, the other vehicles grey (the lanes are resampled once for all
+    pictures). Actors are named by `actors.actor_name` (the drive's own ids)."""
+
+    COLORS = (EGO_COLOR, BINDING_COLOR)
 
     def __init__(self, result: AuditResult) -> None:
         self.result = result
@@ -68,85 +71,106 @@ class SceneMaker:
     def _prepare(self) -> tuple[SceneRenderer, Any]:
         """The renderer and the resampled lanes, built on the first picture."""
         if self._renderer is None:
+            from sffaudit.sff import build_lane_table
+
             road_map = self.result.log.road_map
             self._renderer = SceneRenderer(RoadArt.from_road_map(road_map))
-            try:
-                from sffaudit.sff import build_lane_table
-
-                self._lanes = build_lane_table(road_map)
-            except ImportError:
-                self._lanes = road_map
+            self._lanes = build_lane_table(road_map)
         return self._renderer, self._lanes
 
-    def draw(self, step: int, other: int) -> tuple[str, bool] | None:
-        """(PNG data URI, claimed sets drawn) of the scene at `step` with actor `other` (-1:
-        the ego alone); None when the step is not in the log."""
+    def name(self, actor: int) -> str:
+        """'ego (car #0)' for the ego, else 'car #<the drive's id>'."""
         log = self.result.log
-        states, ego_id = log.states, int(log.meta.ego_id)
+        text = actor_name(log.meta, log.states, actor)
+        return f"ego ({text})" if actor == int(log.meta.ego_id) else text
+
+    def draw(
+        self, step: int, actors: Sequence[int], centre_xy: tuple[float, float] | None = None
+    ) -> tuple[str, str] | None:
+        """(PNG data URI, caption HTML) of the scene at `step` with `actors` (ids, at most two;
+        negative ids are skipped) highlighted, centred on `centre_xy` [m] (default: the first
+        actor); None when the step is not in the log."""
+        log = self.result.log
+        states = log.states
         k = _state_row(states, step)
         if k < 0:
             return None
         renderer, lanes = self._prepare()
         snap = states.at(k)
-        ego_row = snap.index_of(ego_id) if ego_id >= 0 else -1
-        other_row = snap.index_of(other) if other >= 0 else -1
-        rows = [r for r in (ego_row, other_row) if r >= 0]
-        claims = (
-            claimed_outlines(snap, rows, lanes, log.meta, self.procedure, float(states.t_s[k]))
-            if rows
-            else None
+        wanted = [int(a) for a in actors if int(a) >= 0][: len(self.COLORS)]
+        rows = {a: snap.index_of(a) for a in wanted}
+        present = [a for a in wanted if rows[a] >= 0]
+        highlight = {rows[a]: self.COLORS[i] for i, a in enumerate(wanted) if rows[a] >= 0}
+        claims = claimed_outlines(
+            snap, [rows[a] for a in present], lanes, log.meta, self.procedure, float(states.t_s[k])
         )
+        labels = {
+            rows[a]: "ego" if a == int(log.meta.ego_id) else vehicle_id(log.meta, a)
+            for a in present
+        }
         title = f"step {int(states.steps[k])}  t = {float(states.t_s[k]):.2f} s"
-        return renderer.render(snap, ego_row, other_row, title, claims), claims is not None
+        uri = renderer.render(snap, highlight, title, claims, centre_xy, labels)
+        return uri, self._caption(wanted, present)
 
-    def caption(self, other: int, with_claims: bool) -> str:
-        """The legend under a picture (HTML)."""
-        return (
-            f"<span style='color:{EGO_COLOR}'>■</span> ego "
-            f"<span style='color:{BINDING_COLOR}'>■</span> "
-            f"actor {esc(other) if other >= 0 else NA}"
-            + (
-                f"; shaded: claimed sets of the {esc(self.procedure)} procedure (union over time)"
-                if with_claims
-                else "; footprints only (sffaudit.sff not installed)"
+    def _caption(self, wanted: Sequence[int], present: Sequence[int]) -> str:
+        """The legend under a picture (HTML, escaped)."""
+        parts = [
+            f"<span style='color:{self.COLORS[i]}'>■</span> {esc(self.name(a))}"
+            for i, a in enumerate(wanted)
+            if a in present
+        ]
+        missing = [esc(self.name(a)) for a in wanted if a not in present]
+        text = " ".join(parts) if parts else "no actor highlighted"
+        if present:
+            text += (
+                f"; shaded: their claimed sets of the {esc(self.procedure)} procedure "
+                "(union over time)"
             )
-        )
+        if missing:
+            text += "; not in the log at this step: " + ", ".join(missing)
+        return text
 
 
-def _scenes(result: AuditResult, maker: SceneMaker) -> dict[int, tuple[str, bool]]:
-    """Moment index -> (PNG data URI, claimed sets drawn) for the most important moments."""
+def _scenes(
+    result: AuditResult, maker: SceneMaker, shown: Sequence[int]
+) -> dict[int, tuple[str, str]]:
+    """Moment index -> (PNG data URI, caption) for the most important of the `shown` moments."""
     ego_id = int(result.log.meta.ego_id)
     order = sorted(
-        range(len(result.moments)),
+        shown,
         key=lambda i: (MOMENT_PRIORITY.get(str(result.moments[i].get("why")), 9), i),
     )[:MAX_SCENES]
-    out: dict[int, tuple[str, bool]] = {}
+    out: dict[int, tuple[str, str]] = {}
     for i in order:
         moment = result.moments[i]
-        drawn = maker.draw(int(moment.get("step", -1)), _other_actor(result, moment, ego_id))
+        drawn = maker.draw(
+            int(moment.get("step", -1)), (ego_id, _other_actor(result, moment, ego_id))
+        )
         if drawn is not None:
             out[i] = drawn
     return out
 
 
 def moments_section(result: AuditResult, maker: SceneMaker) -> str:
-    """The `trace` section: every moment of `result.moments` in order."""
-    dt_s = float(result.log.meta.dt_s)
-    scenes = _scenes(result, maker)
-    ego_id = int(result.log.meta.ego_id)
+    """The `trace` section: every moment of `result.moments` in order. Without an ego the
+    collisions have their own section (`collisions_section`) and are not repeated here."""
+    meta = result.log.meta
+    dt_s = float(meta.dt_s)
+    ego_id = int(meta.ego_id)
+    shown = [i for i, m in enumerate(result.moments) if ego_id >= 0 or m.get("why") != "collision"]
+    scenes = _scenes(result, maker, shown)
     parts = []
-    for i, moment in enumerate(result.moments):
+    for i in shown:
+        moment = result.moments[i]
         why = why_text(moment)
         tag = why if why in MOMENT_PRIORITY else "other"
         step = int(moment.get("step", 0))
-        other = _other_actor(result, moment, ego_id)
-        decision = decision_rows(moment.get("decision"))
-        numbers = number_rows(moment.get("numbers"))
+        decision = decision_rows(with_vehicle_ids(moment.get("decision"), meta))
+        numbers = number_rows(with_vehicle_ids(moment.get("numbers"), meta))
         rationale = moment.get("rationale") or ""
-        detail = moment.get("detail") or ""
+        detail = relabel(str(moment.get("detail") or ""), meta)
         if i in scenes:
-            uri, with_claims = scenes[i]
-            caption = maker.caption(other, with_claims)
+            uri, caption = scenes[i]
             picture = (
                 f"<div><img alt='scene at step {step}' src='{uri}'>"
                 f"<div class='muted'>{caption}</div></div>"
@@ -168,12 +192,18 @@ def moments_section(result: AuditResult, maker: SceneMaker) -> str:
             + f"<div>{kv_table(numbers, ('recomputed', 'value'))}</div>"
             + "</div></div></div>"
         )
-    if not parts:
+    skipped = len(result.moments) - len(shown)
+    if skipped:
+        parts.append(
+            f"<p class='muted'>{skipped} collision moments are shown under Collisions, one "
+            "picture each.</p>"
+        )
+    elif not parts:
         parts.append(
             "<p class='muted'>No collision, constraint violation, hard brake or positive "
             "potential.</p>"
         )
     return (
         "<section id='trace'><h2>Decision trace: the moments that matter "
-        f"({len(result.moments)})</h2>" + "".join(parts) + "</section>"
+        f"({len(shown)})</h2>" + "".join(parts) + "</section>"
     )

@@ -1,6 +1,13 @@
 """`report.html`: one self-contained page for a safety reviewer (inline CSS, inline PNG images,
 no scripts, no external URLs).
 
+It reads top-down: the verdict (what happened, who was at fault, the worst moment, the
+consistency result), the key figures, the ego's timeline (the fleet summary for a drive without
+an ego), the collisions with their blame verdicts, the triggering conditions, the explained
+moments, the events, the consistency details and every metric; the configuration (run identity,
+scenario, policy, audit options) comes last. Vehicles carry the drive's own ids
+(`actors.vehicle_id`), metrics readable names with units (`labels.metric_label`).
+
 Every string that comes from a log or the audit (file names, rationale, detail, verdicts,
 parameters and their keys) is passed through `esc` (html.escape) before it reaches the page.
 """
@@ -13,20 +20,18 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from sffaudit.report.fmt import (
-    NA,
-    fault_text,
-    first_violator,
-    flatten,
-    fmt_num,
-    is_missing,
-    margin_text,
-)
+from sffaudit.report.actors import relabel, vehicle_id
+from sffaudit.report.fleet import fleet_png
+from sffaudit.report.fmt import NA, flatten, fmt_num, is_missing
+from sffaudit.report.html_collisions import collisions_section
+from sffaudit.report.html_config import configuration_sections
 from sffaudit.report.html_moments import SceneMaker, moments_section
 from sffaudit.report.html_parts import esc, kv_table, table
+from sffaudit.report.labels import metric_label, unit_text
 from sffaudit.report.timeline import MARKER_COLORS, MARKER_LABELS, collect_markers, timeline_png
 from sffaudit.report.trace_md import truncation_note
 from sffaudit.report.triggers import triggers_section
+from sffaudit.report.verdict import verdict_section
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -54,78 +59,70 @@ MAX_EVENT_ROWS = 300
 
 
 # --------------------------------------------------------------------------------- sections
-def _identity(result: AuditResult) -> str:
-    log, meta = result.log, result.log.meta
-    rows: list[tuple[str, Any]] = [
-        ("file", log.path.name),
-        ("SHA-256", log.sha256),
-        ("schema version", meta.schema_version),
-        ("source", meta.source),
-        ("git commit (recording)", meta.git_commit),
-        ("seed", meta.seed),
-        ("dt [s]", meta.dt_s),
-        ("steps planned", meta.steps_planned),
-        ("steps recovered", getattr(log, "recovered_steps", len(result.steps))),
-        ("complete", bool(getattr(log, "complete", True))),
-        ("truncated", bool(getattr(log, "truncated", False))),
-        ("interrupted", bool(getattr(log, "interrupted", False))),
-        ("ego id", meta.ego_id),
-    ]
-    versions = [(f"version: {k}", v) for k, v in sorted((meta.package_versions or {}).items())]
-    return (
-        "<section id='identity'><h2>Run identity</h2><div class='cols'>"
-        f"<div>{kv_table(rows, ('field', 'value'))}</div>"
-        f"<div>{kv_table(versions, ('package (recording)', 'version'))}</div>"
-        "</div></section>"
-    )
-
-
-def _parameters(result: AuditResult) -> str:
-    meta = result.log.meta
-    scenario = flatten(dict(meta.scenario or {}))
-    policy = [("policy", meta.policy), *flatten(dict(meta.policy_params or {}), "param")]
-    return (
-        "<section id='parameters'><h2>Scenario and policy</h2><div class='cols'>"
-        f"<div><h3>Scenario</h3>{kv_table(scenario, ('parameter', 'value'))}</div>"
-        f"<div><h3>Policy</h3>{kv_table(policy, ('parameter', 'value'))}</div>"
-        "</div></section>"
-    )
-
-
 def _metric_value(m: Any) -> tuple[str, bool]:
     valid = bool(getattr(m, "valid", False)) and not is_missing(getattr(m, "value", None))
     return (fmt_num(m.value) if valid else NA), valid
 
 
-def _kpis(result: AuditResult) -> str:
-    metrics = result.metrics
+def _cards(result: AuditResult) -> str:
+    """The headline metrics as cards, under readable names with units."""
     cards = []
     for name in HEADLINE_METRICS:
-        m = metrics.get(name)
+        m = result.metrics.get(name)
         if m is None:
             continue
         text, valid = _metric_value(m)
         alert = valid and name in ALERT_METRICS and float(m.value) > 0
-        unit = "" if m.unit in ("count",) else m.unit
+        label = metric_label(name, m.unit)
         cards.append(
-            f"<div class='kpi{' alert' if alert else ''}'><div class='n'>{esc(name)}</div>"
-            f"<div><span class='v{'' if valid else ' na'}'>{esc(text)}</span>"
-            f"<span class='u'>{esc(unit) if valid else ''}</span></div></div>"
+            f"<div class='kpi{' alert' if alert else ''}' title='{esc(m.description)}'>"
+            f"<div class='n'>{esc(label)}</div>"
+            f"<div><span class='v{'' if valid else ' na'}'>{esc(text)}</span></div></div>"
         )
-    rows = []
-    for name, m in metrics.items():
-        text, valid = _metric_value(m)
-        rows.append((name, text, m.unit, m.kind, "yes" if valid else "no", m.description))
     return (
-        "<section id='kpis'><h2>Key performance indicators</h2>"
+        "<section id='kpis'><h2>Key figures</h2>"
         f"<div class='kpis'>{''.join(cards)}</div>"
-        + table(("metric", "value", "unit", "kind", "valid", "description"), rows, num_cols=(1,))
+        "<p class='muted'>n/a: not defined for this log (e.g. an ego figure of a drive without "
+        "an ego). Every metric with its description is listed under All metrics.</p></section>"
+    )
+
+
+def _metrics_table(result: AuditResult) -> str:
+    """Every metric: readable name, value, unit, kind, validity, description, registry name."""
+    rows = []
+    for name, m in result.metrics.items():
+        text, valid = _metric_value(m)
+        rows.append(
+            (
+                metric_label(name, m.unit),
+                text,
+                unit_text(m.unit),
+                m.kind,
+                "yes" if valid else "no",
+                m.description,
+                name,
+            )
+        )
+    return (
+        "<section id='metrics'><h2>All metrics</h2>"
+        + table(
+            ("metric", "value", "unit", "kind", "valid", "description", "name in summary.json"),
+            rows,
+            num_cols=(1,),
+        )
         + "</section>"
     )
 
 
 def _timeline(result: AuditResult) -> str:
     meta = result.log.meta
+    if int(meta.ego_id) < 0:
+        return (
+            "<section id='fleet'><h2>Fleet summary (a drive without an ego)</h2>"
+            "<p class='legend muted'>All vehicles over time; vertical red lines: collisions."
+            f"</p><img class='plot' alt='fleet summary plots' src='{fleet_png(result)}'>"
+            "</section>"
+        )
     markers = collect_markers(
         result.events, result.collisions, result.moments, int(meta.ego_id), float(meta.dt_s)
     )
@@ -139,40 +136,6 @@ def _timeline(result: AuditResult) -> str:
         "<section id='timeline'><h2>Timeline of the ego</h2>"
         f"<p class='legend muted'>Vertical lines: {legend}</p>"
         f"<img class='plot' alt='timeline plots' src='{uri}'></section>"
-    )
-
-
-def _verdicts(result: AuditResult) -> str:
-    rows = []
-    for c in result.collisions:
-        rows.append(
-            (
-                c.step,
-                fmt_num(c.t_s),
-                f"{c.a_id} / {c.b_id}",
-                c.geometric_class or NA,
-                fault_text(c.at_fault),
-                first_violator(c),
-                margin_text(c),
-                c.basis or NA,
-                c.verdict,
-            )
-        )
-    header = (
-        "step",
-        "t [s]",
-        "actors",
-        "geometric class",
-        "at fault",
-        "first violator",
-        "violation margins",
-        "basis",
-        "verdict",
-    )
-    return (
-        f"<section id='blame'><h2>Blame verdicts ({len(rows)} collisions)</h2>"
-        + table(header, rows, num_cols=(0, 1))
-        + "</section>"
     )
 
 
@@ -215,7 +178,8 @@ def _consistency(result: AuditResult) -> str:
 
 
 def _events(result: AuditResult) -> str:
-    ego_id = int(result.log.meta.ego_id)
+    meta = result.log.meta
+    ego_id = int(meta.ego_id)
     shown = [
         e
         for e in result.events
@@ -226,11 +190,11 @@ def _events(result: AuditResult) -> str:
             e.step,
             fmt_num(e.t_s),
             e.kind,
-            e.actor,
-            e.other,
+            vehicle_id(meta, e.actor) or NA,
+            vehicle_id(meta, e.other) or NA,
             fmt_num(e.x),
             fmt_num(e.y),
-            e.detail,
+            relabel(e.detail, meta),
             ", ".join(e.tags),
         )
         for e in shown[:MAX_EVENT_ROWS]
@@ -240,16 +204,17 @@ def _events(result: AuditResult) -> str:
         if len(shown) > MAX_EVENT_ROWS
         else ""
     )
+    title = "Events involving the ego" if ego_id >= 0 else "Events"
     return (
-        "<section id='events'><h2>Events involving the ego "
-        f"({len(shown)} of {len(result.events)})</h2>"
+        f"<section id='events'><h2>{title} "
+        f"({len(shown)} of {len(result.events)}, without spawns and despawns)</h2>"
         + table(
             (
                 "step",
                 "t [s]",
                 "kind",
-                "actor",
-                "other",
+                "vehicle",
+                "other vehicle",
                 "x [m]",
                 "y [m]",
                 "detail",
@@ -260,19 +225,6 @@ def _events(result: AuditResult) -> str:
         )
         + more
         + "</section>"
-    )
-
-
-def _audit_config(result: AuditResult) -> str:
-    import dataclasses
-
-    cfg = result.config
-    rows = list(dataclasses.asdict(cfg).items()) if dataclasses.is_dataclass(cfg) else []
-    timings = [(f"time: {k} [s]", v) for k, v in (result.timings_s or {}).items()]
-    return (
-        "<section id='audit-config'><h2>Audit configuration</h2><div class='cols'>"
-        f"<div>{kv_table(rows, ('option', 'value'))}</div>"
-        f"<div>{kv_table(timings, ('stage', 'seconds'))}</div></div></section>"
     )
 
 
@@ -296,16 +248,16 @@ def render_html(result: AuditResult, report_versions: Mapping[str, str], report_
         f"seed {esc(log.meta.seed)} · {len(result.steps)} steps audited · "
         f"SHA-256 <span class='mono'>{esc(log.sha256)}</span></div></header><main>",
         f"<div class='banner'>{esc(note)}</div>" if note else "",
-        _kpis(result),
-        _identity(result),
-        _parameters(result),
+        verdict_section(result),
+        _cards(result),
         _timeline(result),
-        _verdicts(result),
+        collisions_section(result, maker),
         triggers_section(result, maker),
         moments_section(result, maker),
-        _consistency(result),
         _events(result),
-        _audit_config(result),
+        _consistency(result),
+        _metrics_table(result),
+        configuration_sections(result),
         "</main>",
         f"<footer>written by sffaudit at commit {esc(report_commit)} ({esc(versions)})</footer>",
     ]

@@ -1,6 +1,6 @@
 """Top-down pictures of the scene at a key moment: lanes from the log's road map, every vehicle
-as an oriented box (ego highlighted, the binding actor marked), and the ego's and the binding
-actor's claimed sets (union over time per actor, translucent) recomputed with `sffaudit.sff`."""
+as an oriented box (the vehicles the moment is about highlighted and labelled), and their claimed
+sets (union over time per actor, translucent) recomputed with `sffaudit.sff`."""
 
 from __future__ import annotations
 
@@ -58,16 +58,16 @@ def claimed_outlines(
     meta: RunMeta,
     procedure: str,
     t0_s: float,
-) -> dict[int, list[np.ndarray]] | None:
+) -> dict[int, list[np.ndarray]]:
     """Exterior rings (each (V, 2) [m]) of the union over time of the claimed set of each
     actor row in `rows`, recomputed with `sffaudit.sff` from the states alone, with the audit's
     vehicle specs and procedure. road_map: a RoadMap or an `sffaudit.sff.LaneTable` built from
-    it. Returns None when `sffaudit.sff` is not installed."""
-    try:
-        from sffaudit.sff import SffConfig, claimed_sets
-    except ImportError:
-        return None
+    it."""
     from sffaudit.audit.sff_replay import spec_tables
+    from sffaudit.sff import SffConfig, claimed_sets
+
+    if not rows:
+        return {}
 
     sub = states.take(np.asarray(rows, dtype=np.int64))
     brake_by, wheel_by = spec_tables(meta.specs, sub.kind)
@@ -115,38 +115,39 @@ class SceneRenderer:
     def render(
         self,
         states: ActorStates,
-        ego_row: int,
-        binding_row: int,
+        highlight: Mapping[int, str],
         title: str,
         claims: Mapping[int, list[np.ndarray]] | None,
+        centre_xy: tuple[float, float] | None = None,
+        labels: Mapping[int, str] | None = None,
     ) -> str:
-        """One picture centred on the ego (the scene centre without ego); a PNG data URI.
-        Rows index `states`; -1 means none. claims: row -> exterior rings (V, 2) [m]."""
+        """One picture; a PNG data URI. highlight: row of `states` -> colour (the other
+        vehicles grey); claims: row -> exterior rings (V, 2) [m], shaded in the row's colour;
+        centre_xy [m]: the picture's centre (default: the first highlighted vehicle, else the
+        mean position); labels: row -> text written beside that vehicle."""
         ax = self.ax
         added = []
-        if claims:
-            for row, rings in claims.items():
-                color = EGO_COLOR if row == ego_row else BINDING_COLOR
-                for ring in rings:
-                    added.append(
-                        ax.add_patch(
-                            MplPolygon(
-                                ring,
-                                closed=True,
-                                facecolor=color,
-                                edgecolor=color,
-                                alpha=0.22,
-                                lw=0.8,
-                                zorder=2,
-                            )
+        for row, rings in (claims or {}).items():
+            color = highlight.get(row, BINDING_COLOR)
+            for ring in rings:
+                added.append(
+                    ax.add_patch(
+                        MplPolygon(
+                            ring,
+                            closed=True,
+                            facecolor=color,
+                            edgecolor=color,
+                            alpha=0.22,
+                            lw=0.8,
+                            zorder=2,
                         )
                     )
+                )
         corners = states.corners
         colors = np.full(states.n, OTHER_COLOR, dtype=object)
-        if 0 <= binding_row < states.n:
-            colors[binding_row] = BINDING_COLOR
-        if 0 <= ego_row < states.n:
-            colors[ego_row] = EGO_COLOR
+        rows = [r for r in highlight if 0 <= r < states.n]
+        for row in rows:
+            colors[row] = highlight[row]
         added.append(
             ax.add_collection(
                 PolyCollection(
@@ -162,8 +163,30 @@ class SceneRenderer:
                 )
             )
         )
-        if 0 <= ego_row < states.n:
-            cx, cy = float(states.x[ego_row]), float(states.y[ego_row])
+        for row, text in (labels or {}).items():
+            if 0 <= row < states.n:
+                added.append(
+                    ax.annotate(
+                        text,
+                        (float(states.x[row]), float(states.y[row])),
+                        xytext=(6, 6),
+                        textcoords="offset points",
+                        fontsize=8,
+                        fontweight="bold",
+                        color=highlight.get(row, "black"),
+                        bbox={
+                            "boxstyle": "round,pad=0.15",
+                            "fc": "white",
+                            "ec": "none",
+                            "alpha": 0.8,
+                        },
+                        zorder=5,
+                    )
+                )
+        if centre_xy is not None:
+            cx, cy = float(centre_xy[0]), float(centre_xy[1])
+        elif rows:
+            cx, cy = float(states.x[rows[0]]), float(states.y[rows[0]])
         elif states.n:
             cx, cy = float(np.mean(states.x)), float(np.mean(states.y))
         else:

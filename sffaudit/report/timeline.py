@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.report.images import new_figure, png_data_uri
@@ -86,43 +88,139 @@ def _col(steps: pd.DataFrame, name: str) -> np.ndarray:
     return np.full(len(steps), np.nan)
 
 
-def timeline_png(steps: pd.DataFrame, markers: Sequence[Marker]) -> str:
-    """Four stacked panels over t [s]; returns a PNG data URI. steps: the audit's per-step
-    frame (t_s, ego_speed_mps, ego_accel_mps2, decision_nominal_mps2, ego_max_rho,
-    ego_min_margin)."""
-    t = _col(steps, "t_s")
-    panels = (
-        ("ego speed [m/s]", (("ego_speed_mps", "speed", "#1f4e79"),)),
-        (
-            "acceleration [m/s²]",
-            (
-                ("ego_accel_mps2", "executed", "#1f4e79"),
-                ("decision_nominal_mps2", "nominal (policy)", "#9aa9b8"),
-            ),
-        ),
-        ("max safety potential ρ [m²·s]", (("ego_max_rho", "ego max ρ", "#7b2d8b"),)),
-        ("constraint margin [m²]", (("ego_min_margin", "min margin", "#00787a"),)),
-    )
-    fig = new_figure(11.0, 8.2)
-    axes = fig.subplots(len(panels), 1, sharex=True)
-    fig.subplots_adjust(left=0.08, right=0.985, top=0.98, bottom=0.06, hspace=0.12)
-    for ax, (ylabel, series) in zip(axes, panels, strict=True):
-        for col, label, color in series:
-            y = _col(steps, col)
-            if np.any(np.isfinite(y)):
-                ax.plot(t, y, color=color, lw=1.1, label=label)
-        if ylabel.startswith("constraint"):
-            ax.axhline(0.0, color="#888888", lw=0.8, ls="--")
-        ax.set_ylabel(ylabel, fontsize=9)
-        ax.grid(True, color="#e5e5e5", lw=0.6)
-        ax.tick_params(labelsize=8)
-        for side in ("top", "right"):
-            ax.spines[side].set_visible(False)
-        for mk in markers:
-            ax.axvline(mk.t_s, color=MARKER_COLORS[mk.kind], lw=1.0, alpha=0.85)
-        if len(series) > 1:
-            ax.legend(fontsize=8, loc="upper right", frameon=False)
+NO_DATA = "no data"
+
+
+def draw_panel(
+    ax: Axes,
+    t_s: np.ndarray,
+    series: Sequence[tuple[np.ndarray, str, str]],
+    ylabel: str,
+    markers: Sequence[Marker] = (),
+    *,
+    non_negative: bool = False,
+    zero_line: bool = False,
+    step_lines: bool = False,
+) -> None:
+    """One panel over t_s (T,) [s]: each (values (T,), label, colour) of `series` with a finite
+    value, the markers as vertical lines. A panel without a finite value says "no data"; a
+    non-negative quantity starts at 0 and, when it is 0 throughout, gets the axis [0, 1] and a
+    note instead of matplotlib's +-0.05 around zero. The legend (panels of two or more series)
+    sits above the panel, outside the data."""
+    drawn = 0
+    finite_max = -np.inf
+    for y, label, color in series:
+        ok = np.isfinite(y)
+        if not ok.any():
+            continue
+        drawn += 1
+        finite_max = max(finite_max, float(np.max(y[ok])))
+        if step_lines:
+            ax.step(t_s, y, where="post", color=color, lw=1.1, label=label)
+        else:
+            ax.plot(t_s, y, color=color, lw=1.1, label=label)
+    ax.set_ylabel(ylabel, fontsize=9)
+    ax.grid(True, color="#e5e5e5", lw=0.6)
+    ax.tick_params(labelsize=8)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    for mk in markers:
+        ax.axvline(mk.t_s, color=MARKER_COLORS[mk.kind], lw=1.0, alpha=0.85)
+    if not drawn:
+        ax.set_yticks([])
+        ax.text(
+            0.5,
+            0.5,
+            NO_DATA,
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=10,
+            color="#5b6b7c",
+        )
+        return
+    if zero_line:
+        ax.axhline(0.0, color="#888888", lw=0.8, ls="--")
+    if non_negative:
+        if finite_max <= 0.0:
+            ax.set_ylim(0.0, 1.0)
+            ax.text(
+                0.01,
+                0.9,
+                "0 at every step",
+                transform=ax.transAxes,
+                ha="left",
+                va="top",
+                fontsize=8,
+                color="#5b6b7c",
+            )
+        else:
+            ax.set_ylim(0.0, finite_max * 1.08)
+    if drawn > 1:
+        ax.legend(
+            fontsize=8,
+            loc="lower right",
+            bbox_to_anchor=(1.0, 1.0),
+            ncol=drawn,
+            frameon=False,
+            borderaxespad=0.1,
+        )
+
+
+def finish_time_axis(axes: Sequence[Axes], t_s: np.ndarray) -> None:
+    """x label on the last panel and the x range of the finite times (T,) [s]."""
     axes[-1].set_xlabel("t [s]", fontsize=9)
-    if t.size:
-        axes[-1].set_xlim(float(np.nanmin(t)), float(np.nanmax(t)) if t.size > 1 else 1.0)
-    return png_data_uri(fig, dpi=100)
+    ok = t_s[np.isfinite(t_s)]
+    if ok.size:
+        lo, hi = float(ok.min()), float(ok.max())
+        axes[-1].set_xlim(lo, hi if hi > lo else lo + 1.0)
+
+
+def timeline_figure(steps: pd.DataFrame, markers: Sequence[Marker]) -> Figure:
+    """Four stacked panels of the ego over t [s]. steps: the audit's per-step frame (t_s,
+    ego_speed_mps, ego_accel_mps2, decision_nominal_mps2, ego_max_rho, ego_min_margin)."""
+    t = _col(steps, "t_s")
+    fig = new_figure(11.0, 8.6)
+    axes = fig.subplots(4, 1, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.985, top=0.96, bottom=0.06, hspace=0.22)
+    draw_panel(
+        axes[0],
+        t,
+        ((_col(steps, "ego_speed_mps"), "speed", "#1f4e79"),),
+        "ego speed [m/s]",
+        markers,
+        non_negative=True,
+    )
+    draw_panel(
+        axes[1],
+        t,
+        (
+            (_col(steps, "ego_accel_mps2"), "executed", "#1f4e79"),
+            (_col(steps, "decision_nominal_mps2"), "nominal (policy)", "#9aa9b8"),
+        ),
+        "acceleration [m/s²]",
+        markers,
+    )
+    draw_panel(
+        axes[2],
+        t,
+        ((_col(steps, "ego_max_rho"), "ego max ρ", "#7b2d8b"),),
+        "max safety potential ρ [m²·s]",
+        markers,
+        non_negative=True,
+    )
+    draw_panel(
+        axes[3],
+        t,
+        ((_col(steps, "ego_min_margin"), "min margin", "#00787a"),),
+        "constraint margin [m²]",
+        markers,
+        zero_line=True,
+    )
+    finish_time_axis(axes, t)
+    return fig
+
+
+def timeline_png(steps: pd.DataFrame, markers: Sequence[Marker]) -> str:
+    """`timeline_figure` as a PNG data URI."""
+    return png_data_uri(timeline_figure(steps, markers), dpi=100)

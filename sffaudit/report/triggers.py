@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from sffaudit.log import ActorKind
 from sffaudit.log.findings import AuditEvent
+from sffaudit.report.actors import actor_name, relabel
 from sffaudit.report.fmt import fmt_num
 from sffaudit.report.html_parts import esc
 
@@ -33,9 +33,7 @@ MAX_TRIGGER_SCENES = 12
 def ego_triggers(result: AuditResult) -> list[AuditEvent]:
     """The triggering conditions that concern the ego (all of them without an ego), by step."""
     ego_id = int(result.log.meta.ego_id)
-    return [
-        e for e in result.events if e.kind == "trigger" and (ego_id < 0 or e.involves(ego_id))
-    ]
+    return [e for e in result.events if e.kind == "trigger" and (ego_id < 0 or e.involves(ego_id))]
 
 
 def condition_name(event: AuditEvent) -> str:
@@ -43,22 +41,17 @@ def condition_name(event: AuditEvent) -> str:
     return ", ".join(TRIGGER_LABELS.get(t, t.replace("_", " ")) for t in event.tags) or "trigger"
 
 
-def actor_name(result: AuditResult, actor_id: int) -> str:
-    """'car #12' (the actor's kind from the log, 'actor' when unknown)."""
-    states = result.log.states
-    col = states.column(int(actor_id))
-    if col < 0:
-        return f"actor #{actor_id}"
-    kinds = states.kind[states.valid[:, col], col]
-    kind = int(kinds[0]) if kinds.size else -1
-    name = ActorKind(kind).name.lower() if kind in ActorKind._value2member_map_ else "actor"
-    return f"{name} #{actor_id}"
-
-
 def trigger_rows(result: AuditResult, triggers: Sequence[AuditEvent]) -> list[list[str]]:
     """Unescaped table rows: step, t [s], condition, actor, detail."""
+    meta, states = result.log.meta, result.log.states
     return [
-        [str(e.step), fmt_num(e.t_s), condition_name(e), actor_name(result, e.actor), e.detail]
+        [
+            str(e.step),
+            fmt_num(e.t_s),
+            condition_name(e),
+            actor_name(meta, states, e.actor),
+            relabel(e.detail, meta),
+        ]
         for e in triggers
     ]
 
@@ -73,10 +66,11 @@ def triggers_section(result: AuditResult, maker: SceneMaker) -> str:
     cards = []
     rows = trigger_rows(result, triggers)
     for e, row in zip(triggers[:MAX_TRIGGER_SCENES], rows, strict=False):
-        drawn = maker.draw(e.step, e.actor)
+        ego_id = int(result.log.meta.ego_id)
+        drawn = maker.draw(e.step, (ego_id, e.actor) if ego_id >= 0 else (e.actor, e.other))
         picture = (
             f"<div><img alt='scene at step {e.step}' src='{drawn[0]}'>"
-            f"<div class='muted'>{maker.caption(e.actor, drawn[1])}</div></div>"
+            f"<div class='muted'>{drawn[1]}</div></div>"
             if drawn is not None
             else "<div class='muted'>no picture (step not in the log)</div>"
         )

@@ -75,9 +75,10 @@ def test_sections_and_identity(report_dir, result):
 
 def test_invalid_metric_shows_na(report_dir):
     page = _page(report_dir)
-    row = re.search(r"<tr><td[^>]*>min_ttc_s</td>(.*?)</tr>", page)
+    row = re.search(r"<tr><td[^>]*>min TTC \[s\]</td>(.*?)</tr>", page)
     assert row is not None
     assert ">n/a<" in row.group(1) and ">no<" in row.group(1)
+    assert ">min_ttc_s<" in row.group(1)  # the registry's name beside the readable one
 
 
 def test_truncated_log_has_a_banner(truncated_result, tmp_path):

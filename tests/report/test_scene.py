@@ -23,23 +23,26 @@ def test_renderer_draws_and_cleans_up(result):
     snap = result.log.states.at(100)
     r = SceneRenderer(RoadArt.from_road_map(result.log.road_map))
     before = len(r.ax.collections)
-    a = r.render(snap, 0, 1, "t", None)
+    a = r.render(snap, {0: "#1f77b4", 1: "#d62728"}, "t", None)
     assert len(r.ax.collections) == before
     x0, y0 = float(snap.x[0]), float(snap.y[0])
     ring = np.array([[0, 0], [15, 0], [15, 5], [0, 5], [0, 0]], dtype=float) + [x0, y0]
-    b = r.render(snap, 0, 1, "t", {0: [ring]})
+    b = r.render(snap, {0: "#1f77b4", 1: "#d62728"}, "t", {0: [ring]}, labels={0: "ego"})
     assert a.startswith("data:image/png;base64,") and a != b
-    assert len(r.ax.patches) == 0
+    assert len(r.ax.patches) == 0 and len(r.ax.texts) == 0
+
+
+def test_renderer_centres_on_the_given_point(result):
+    snap = result.log.states.at(100)
+    r = SceneRenderer(RoadArt.from_road_map(result.log.road_map), half_window_m=20.0)
+    r.render(snap, {0: "#1f77b4"}, "t", None, centre_xy=(12.0, -7.0))
+    assert r.ax.get_xlim() == (-8.0, 32.0) and r.ax.get_ylim() == (-27.0, 13.0)
+    r.render(snap, {3: "#1f77b4"}, "t", None)  # default: the first highlighted vehicle
+    assert np.mean(r.ax.get_xlim()) == float(snap.x[3])
 
 
 def test_claimed_outlines_follow_the_sff_package(result):
     snap = result.log.states.at(100)
-    try:
-        import sffaudit.sff as sff
-
-        has_sff = hasattr(sff, "claimed_sets")
-    except ImportError:
-        has_sff = False
     out = claimed_outlines(
         snap,
         [0, 1],
@@ -48,10 +51,5 @@ def test_claimed_outlines_follow_the_sff_package(result):
         "brake-along-lane",
         float(result.log.states.t_s[100]),
     )
-    if not has_sff:
-        assert out is None
-    else:
-        assert set(out) == {0, 1}
-        assert all(
-            ring.shape[1] == 2 and len(ring) >= 4 for rings in out.values() for ring in rings
-        )
+    assert set(out) == {0, 1}
+    assert all(ring.shape[1] == 2 and len(ring) >= 4 for rings in out.values() for ring in rings)
