@@ -60,8 +60,8 @@ def write_report(result: AuditResult, out_dir: Path, *, rrd: bool = True) -> dic
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {
-        "audit.parquet": write_parquet(result.steps, out_dir / "audit.parquet"),
-        "pairs.parquet": write_parquet(result.pairs, out_dir / "pairs.parquet"),
+        "audit.parquet": write_parquet(result.steps, out_dir / "audit.parquet", result.log.meta),
+        "pairs.parquet": write_parquet(result.pairs, out_dir / "pairs.parquet", result.log.meta),
         "events.json": atomic.write_text(
             out_dir / "events.json", jsonsafe.dumps(_events_doc(result)) + "\n"
         ),

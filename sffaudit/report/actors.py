@@ -32,30 +32,31 @@ def source_ids(meta: RunMeta) -> Sequence[str] | None:
     return None
 
 
+def vehicle_ids(meta: RunMeta, actor_ids: Any) -> np.ndarray:
+    """(K,) object array: the drive's own id (str) of each of `actor_ids` (K,) — the SUMO id for
+    an imported drive, else the number — and None for "no actor" (a negative id)."""
+    a = np.asarray(actor_ids, dtype=np.int64).reshape(-1)
+    out = np.full(a.shape, None, dtype=object)
+    known = a >= 0
+    ids = source_ids(meta)
+    if ids is not None:
+        table = np.asarray(ids, dtype=object)
+        named = known & (a < table.size)
+        out[named] = table[a[named]]
+        known &= ~named
+    out[known] = a[known].astype(str)
+    return out
+
+
 def vehicle_id(meta: RunMeta, actor_id: Any) -> str:
-    """The drive's own id of actor `actor_id` (SUMO id for an imported drive, else the number);
-    '' for "no actor" (negative, None or NaN)."""
-    if actor_id is None:
+    """`vehicle_ids` of one id; '' for "no actor" (negative, None or NaN)."""
+    if actor_id is None or (isinstance(actor_id, float) and not np.isfinite(actor_id)):
         return ""
     try:
         a = int(actor_id)
     except (TypeError, ValueError):
         return str(actor_id)
-    if a < 0:
-        return ""
-    ids = source_ids(meta)
-    if ids is not None and a < len(ids):
-        return ids[a]
-    return str(a)
-
-
-def vehicle_ids(meta: RunMeta, actor_ids: np.ndarray) -> np.ndarray:
-    """(K,) object array of `vehicle_id` for each id in `actor_ids` (None for "no actor")."""
-    out = np.full(len(actor_ids), None, dtype=object)
-    for k, a in enumerate(np.asarray(actor_ids).tolist()):
-        name = vehicle_id(meta, a)
-        out[k] = name or None
-    return out
+    return vehicle_ids(meta, [a])[0] or ""
 
 
 def relabel(text: str, meta: RunMeta) -> str:

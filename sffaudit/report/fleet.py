@@ -4,7 +4,7 @@ vehicles over time, in place of the ego's timeline.
 Three panels over t [s]: vehicles in the drive and pairs with a positive safety potential; the
 vehicles outside the SFF constraint (a flagged violation of `audit.sff_replay`); the cumulative
 counts of collisions, red-light violations and triggering conditions. Collisions are vertical
-red lines in every panel.
+red lines in the first two panels.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def fleet_figure(result: AuditResult) -> Figure:
     draw_panel(
         axes[1],
         t,
-        ((violators_per_step(result.pairs, steps), "outside the constraint", "#b3261e"),),
+        ((violators_per_step(result.pairs, steps), "outside the constraint", "#b35900"),),
         "vehicles outside\nthe SFF constraint",
         markers,
         non_negative=True,
@@ -98,7 +98,7 @@ def fleet_figure(result: AuditResult) -> Figure:
             ),
         ),
         "cumulative count",
-        markers,
+        (),
         non_negative=True,
         step_lines=True,
     )

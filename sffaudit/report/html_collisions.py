@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 
 # Pictures are drawn for at most this many collisions (the first ones); all are in the table.
 MAX_COLLISION_SCENES = 60
+CLOSE_UP_HALF_WINDOW_M = 22.0  # half the width of a collision picture [m]
 VERDICT_HEADER = (
     "step",
     "t [s]",
@@ -72,7 +73,7 @@ def collision_cards(
     name = partial(vehicle_id, meta)
     cards = []
     for c in collisions:
-        drawn = maker.draw(c.step, (c.a_id, c.b_id), _centre(c))
+        drawn = maker.draw(c.step, (c.a_id, c.b_id), _centre(c), CLOSE_UP_HALF_WINDOW_M)
         picture = (
             f"<div><img alt='collision at step {c.step}' src='{drawn[0]}'>"
             f"<div class='muted'>{drawn[1]}</div></div>"

@@ -85,11 +85,16 @@ class SceneMaker:
         return f"ego ({text})" if actor == int(log.meta.ego_id) else text
 
     def draw(
-        self, step: int, actors: Sequence[int], centre_xy: tuple[float, float] | None = None
+        self,
+        step: int,
+        actors: Sequence[int],
+        centre_xy: tuple[float, float] | None = None,
+        half_window_m: float | None = None,
     ) -> tuple[str, str] | None:
         """(PNG data URI, caption HTML) of the scene at `step` with `actors` (ids, at most two;
         negative ids are skipped) highlighted, centred on `centre_xy` [m] (default: the first
-        actor); None when the step is not in the log."""
+        actor), half_window_m [m] wide each side (default 35); None when the step is not in
+        the log."""
         log = self.result.log
         states = log.states
         k = _state_row(states, step)
@@ -109,7 +114,7 @@ class SceneMaker:
             for a in present
         }
         title = f"step {int(states.steps[k])}  t = {float(states.t_s[k]):.2f} s"
-        uri = renderer.render(snap, highlight, title, claims, centre_xy, labels)
+        uri = renderer.render(snap, highlight, title, claims, centre_xy, labels, half_window_m)
         return uri, self._caption(wanted, present)
 
     def _caption(self, wanted: Sequence[int], present: Sequence[int]) -> str:

@@ -65,13 +65,19 @@ def _metric_value(m: Any) -> tuple[str, bool]:
 
 
 def _cards(result: AuditResult) -> str:
-    """The headline metrics as cards, under readable names with units."""
+    """The headline metrics as cards, under readable names with units (without an ego only
+    those defined for the drive: the ego's figures are all n/a there)."""
     cards = []
+    no_ego = int(result.log.meta.ego_id) < 0
+    n_na = 0
     for name in HEADLINE_METRICS:
         m = result.metrics.get(name)
         if m is None:
             continue
         text, valid = _metric_value(m)
+        if not valid and no_ego:
+            continue
+        n_na += not valid
         alert = valid and name in ALERT_METRICS and float(m.value) > 0
         label = metric_label(name, m.unit)
         cards.append(
@@ -82,8 +88,13 @@ def _cards(result: AuditResult) -> str:
     return (
         "<section id='kpis'><h2>Key figures</h2>"
         f"<div class='kpis'>{''.join(cards)}</div>"
-        "<p class='muted'>n/a: not defined for this log (e.g. an ego figure of a drive without "
-        "an ego). Every metric with its description is listed under All metrics.</p></section>"
+        + (
+            "<p class='muted'>n/a: not defined for this log. Every metric with its description "
+            "is listed under All metrics.</p>"
+            if n_na
+            else ""
+        )
+        + "</section>"
     )
 
 

@@ -3,6 +3,9 @@ applicable" and the unit of every column in the schema.
 
 - an actor column (`*_actor`) holding -1 ("no actor") becomes a nullable Int64 with <NA>;
 - +-inf in a float column ("no TTC", "no pair", so no margin) becomes null;
+- for an imported drive (its own vehicle ids in the run metadata, `actors.source_ids`), every
+  actor column gets a string column beside it with the drive's id: `a_id` -> `a_vehicle`,
+  `ttc_actor` -> `ttc_vehicle` (the integer columns stay: they index the log's states);
 - every column's unit is in its field metadata (`unit`), from the name's suffix (`_m`, `_s`,
   `_mps`, `_mps2`, `_mps3`, `_rad`) or the table below; the table's metadata (`sffaudit`) says
   what a null means.
@@ -22,6 +25,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sffaudit import atomic
+from sffaudit.log import RunMeta
+from sffaudit.report.actors import source_ids, vehicle_ids
 
 SUFFIX_UNITS = (
     ("_mps3", "m/s^3"),
@@ -62,6 +67,12 @@ NULL_MEANING = (
 )
 
 
+VEHICLE_MEANING = (
+    "*_vehicle: the drive's own vehicle id (the SUMO id of an imported drive) of the actor "
+    "column before it"
+)
+
+
 def unit_of(column: str) -> str:
     """The unit of a column ('' for counts, flags, ids and text)."""
     if column in NAMED_UNITS:
@@ -86,13 +97,41 @@ def reviewer_frame(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def write_parquet(df: pd.DataFrame, target: Path) -> Path:
-    """Write `reviewer_frame(df)` atomically with per-column units."""
-    table = pa.Table.from_pandas(reviewer_frame(df), preserve_index=False)
+def vehicle_column(column: str) -> str | None:
+    """The name of the drive's-id column beside an actor column ('a_id' -> 'a_vehicle',
+    'ttc_actor' -> 'ttc_vehicle'); None for other columns."""
+    for suffix in ("_id", "_actor"):
+        if column.endswith(suffix) and column != suffix:
+            return column[: -len(suffix)] + "_vehicle"
+    return None
+
+
+def with_vehicle_columns(df: pd.DataFrame, meta: RunMeta | None) -> pd.DataFrame:
+    """`df` with a `*_vehicle` string column after each actor column when the log carries the
+    drive's own vehicle ids; `df` itself otherwise."""
+    if meta is None or source_ids(meta) is None:
+        return df
+    out = df.copy()
+    for name in list(df.columns):
+        target = vehicle_column(name)
+        if target and pd.api.types.is_integer_dtype(df[name]) and target not in df.columns:
+            names = vehicle_ids(meta, df[name].to_numpy())
+            out.insert(out.columns.get_loc(name) + 1, target, pd.array(names, dtype="string"))
+    return out
+
+
+def write_parquet(df: pd.DataFrame, target: Path, meta: RunMeta | None = None) -> Path:
+    """Write `reviewer_frame(df)` atomically with per-column units (and, given the log's
+    `meta`, the drive's own vehicle ids beside the actor columns)."""
+    table = pa.Table.from_pandas(
+        reviewer_frame(with_vehicle_columns(df, meta)), preserve_index=False
+    )
     fields = [
         f.with_metadata({"unit": unit_of(f.name)}) if unit_of(f.name) else f for f in table.schema
     ]
-    meta = dict(table.schema.metadata or {})
-    meta[b"sffaudit"] = json.dumps({"nulls": NULL_MEANING}).encode()
-    table = table.cast(pa.schema(fields, metadata=meta))
+    schema_meta = dict(table.schema.metadata or {})
+    schema_meta[b"sffaudit"] = json.dumps(
+        {"nulls": NULL_MEANING, "vehicles": VEHICLE_MEANING}
+    ).encode()
+    table = table.cast(pa.schema(fields, metadata=schema_meta))
     return atomic.write_with(target, lambda tmp: pq.write_table(table, tmp))

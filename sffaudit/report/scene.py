@@ -120,11 +120,13 @@ class SceneRenderer:
         claims: Mapping[int, list[np.ndarray]] | None,
         centre_xy: tuple[float, float] | None = None,
         labels: Mapping[int, str] | None = None,
+        half_window_m: float | None = None,
     ) -> str:
         """One picture; a PNG data URI. highlight: row of `states` -> colour (the other
         vehicles grey); claims: row -> exterior rings (V, 2) [m], shaded in the row's colour;
         centre_xy [m]: the picture's centre (default: the first highlighted vehicle, else the
-        mean position); labels: row -> text written beside that vehicle."""
+        mean position); labels: row -> text written beside that vehicle; half_window_m [m]:
+        half the picture's width (default: the renderer's)."""
         ax = self.ax
         added = []
         for row, rings in (claims or {}).items():
@@ -191,7 +193,7 @@ class SceneRenderer:
             cx, cy = float(np.mean(states.x)), float(np.mean(states.y))
         else:
             cx, cy = (float(np.mean(self.road.centre[..., k])) for k in (0, 1))
-        w = self.half_window_m
+        w = self.half_window_m if half_window_m is None else half_window_m
         ax.set_xlim(cx - w, cx + w)
         ax.set_ylim(cy - w, cy + w)
         ax.set_title(title, fontsize=9)

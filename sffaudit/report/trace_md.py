@@ -7,9 +7,12 @@ Every string that comes from a log (rationale, detail, verdict, parameters) goes
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
+from sffaudit.log import RunMeta
 from sffaudit.log.findings import Collision
+from sffaudit.report.actors import relabel, vehicle_id, with_vehicle_ids
 from sffaudit.report.fmt import (
     decision_rows,
     fault_text,
@@ -21,6 +24,7 @@ from sffaudit.report.fmt import (
     why_text,
 )
 from sffaudit.report.triggers import ego_triggers, trigger_rows
+from sffaudit.report.verdict import verdict_sentences
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
@@ -63,11 +67,20 @@ def truncation_note(result: AuditResult) -> str:
     return ""
 
 
-def moment_lines(index: int, moment: Mapping[str, Any], dt_s: float) -> list[str]:
-    """Markdown lines of one explained moment."""
+def moment_lines(
+    index: int, moment: Mapping[str, Any], dt_s: float, meta: RunMeta | None = None
+) -> list[str]:
+    """Markdown lines of one explained moment (actors by the drive's own ids when `meta`)."""
     step = int(moment.get("step", 0))
     t_s = moment_time_s(moment, dt_s)
     lines = [f"### {index}. step {step} (t = {t_s:.2f} s): {md_escape(why_text(moment))}", ""]
+    if meta is not None:
+        moment = {
+            **moment,
+            "decision": with_vehicle_ids(moment.get("decision"), meta),
+            "numbers": with_vehicle_ids(moment.get("numbers"), meta),
+            "detail": relabel(str(moment.get("detail") or ""), meta),
+        }
     decision = moment.get("decision")
     drows = decision_rows(decision)
     if drows:
@@ -90,19 +103,20 @@ def moment_lines(index: int, moment: Mapping[str, Any], dt_s: float) -> list[str
     return lines
 
 
-def verdict_rows(collisions: Iterable[Collision]) -> list[list[str]]:
+def verdict_rows(collisions: Iterable[Collision], meta: RunMeta) -> list[list[str]]:
     """One row per collision verdict: step, t, pair, class, at fault, first violator, margins,
-    verdict text — all escaped."""
+    verdict text, vehicles by the drive's own ids — all escaped."""
+    name = partial(vehicle_id, meta)
     return [
         [
             str(c.step),
             fmt_num(c.t_s),
-            f"{c.a_id} / {c.b_id}",
+            md_escape(f"{name(c.a_id)} / {name(c.b_id)}"),
             md_escape(c.geometric_class or "n/a"),
-            md_escape(fault_text(c.at_fault)),
-            md_escape(first_violator(c)),
-            md_escape(margin_text(c)),
-            md_escape(c.verdict),
+            md_escape(fault_text(c.at_fault, name)),
+            md_escape(first_violator(c, name)),
+            md_escape(margin_text(c, name)),
+            md_escape(relabel(c.verdict, meta)),
         ]
         for c in collisions
     ]
@@ -123,11 +137,13 @@ def render_trace(result: AuditResult) -> str:
     note = truncation_note(result)
     if note:
         lines += ["", f"> **{md_escape(note)}**"]
-    lines += ["", f"## Moments that matter ({len(result.moments)})", ""]
+    lines += ["", "## Verdict", ""]
+    lines += [f"{md_escape(sentence)}\n" for sentence in verdict_sentences(result)]
+    lines += [f"## Moments that matter ({len(result.moments)})", ""]
     if not result.moments:
         lines += ["No collision, constraint violation, hard brake or positive potential.", ""]
     for i, moment in enumerate(result.moments, start=1):
-        lines += moment_lines(i, moment, dt_s)
+        lines += moment_lines(i, moment, dt_s, meta)
     triggers = ego_triggers(result)
     lines += [f"## Triggering conditions ({len(triggers)})", ""]
     if triggers:
@@ -148,7 +164,7 @@ def render_trace(result: AuditResult) -> str:
             "margins",
             "verdict",
         )
-        lines += _table(header, verdict_rows(result.collisions))
+        lines += _table(header, verdict_rows(result.collisions, meta))
     else:
         lines.append("No collisions.")
     lines.append("")

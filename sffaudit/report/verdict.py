@@ -100,14 +100,23 @@ def _fault(result: AuditResult) -> str:
     return f"At fault (vehicle, collisions): {listed or 'nobody'}{none}."
 
 
+def _who(result: AuditResult, actor: int) -> str:
+    """'the ego' or 'car #<the drive's id>'."""
+    meta = result.log.meta
+    if actor == int(meta.ego_id):
+        return "the ego"
+    return actor_name(meta, result.log.states, actor)
+
+
 def _worst_moment(result: AuditResult) -> str:
     meta = result.log.meta
     c = worst_collision(result.collisions)
     if c is not None:
         depth = f", {fmt_num(c.penetration_m)} m deep" if _depth(c) >= 0 else ""
+        a, b = sorted((c.a_id, c.b_id), key=lambda x: x != int(meta.ego_id))
         return (
-            f"Worst moment: t = {c.t_s:.2f} s (step {c.step}), {vehicle_id(meta, c.a_id)} and "
-            f"{vehicle_id(meta, c.b_id)} collided{depth}; {relabel(c.verdict, meta)}"
+            f"Worst moment: t = {c.t_s:.2f} s (step {c.step}), {_who(result, a)} and "
+            f"{_who(result, b)} collided{depth}; {relabel(c.verdict, meta)}"
         )
     ranked = _ranked_moment(result.moments)
     if ranked is None:

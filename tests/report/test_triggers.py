@@ -18,8 +18,15 @@ def _with_triggers(result):
     other = int(next(i for i in s.ids if int(i) != ego))
     k = s.n_steps // 2
     trig = AuditEvent(
-        step=int(s.steps[k]), t_s=float(s.t_s[k]), kind="trigger", actor=other, other=ego,
-        x=0.0, y=0.0, detail="#x <b>cut</b> in", tags=("cut_in",),
+        step=int(s.steps[k]),
+        t_s=float(s.t_s[k]),
+        kind="trigger",
+        actor=other,
+        other=ego,
+        x=0.0,
+        y=0.0,
+        detail="#x <b>cut</b> in",
+        tags=("cut_in",),
     )
     unrelated = dataclasses.replace(trig, actor=other, other=-1, tags=("sudden_braking_ahead",))
     return dataclasses.replace(result, events=[*result.events, trig, unrelated]), trig
