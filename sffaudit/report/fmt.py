@@ -107,11 +107,15 @@ def decision_rows(decision: Any) -> list[tuple[str, str]]:
 
 
 def number_rows(numbers: Any) -> list[tuple[str, str]]:
-    """(name, formatted value) rows of a moment's recomputed numbers, nested dicts dotted."""
+    """(readable name with unit, formatted value) rows of a moment's recomputed numbers
+    (`labels.metric_label` of the column's unit), nested dicts dotted."""
+    from sffaudit.report.labels import metric_label
+    from sffaudit.report.parquet import unit_of
+
     if numbers is None:
         return []
     return (
-        [(k, fmt_num(v)) for k, v in flatten(numbers)]
+        [(metric_label(k, unit_of(k)), fmt_num(v)) for k, v in flatten(numbers)]
         if isinstance(numbers, Mapping)
         else [("numbers", str(numbers))]
     )

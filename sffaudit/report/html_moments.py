@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
 # Pictures are drawn for at most this many moments, most important first.
 MAX_SCENES = 16
+FIT_MARGIN_M = 12.0  # room around two actors fitted into one picture [m]
 MOMENT_PRIORITY = {"collision": 0, "constraint_violation": 1, "hard_brake": 2, "high_potential": 3}
 
 
@@ -93,8 +94,8 @@ class SceneMaker:
     ) -> tuple[str, str] | None:
         """(PNG data URI, caption HTML) of the scene at `step` with `actors` (ids, at most two;
         negative ids are skipped) highlighted, centred on `centre_xy` [m] (default: the first
-        actor), half_window_m [m] wide each side (default 35); None when the step is not in
-        the log."""
+        actor; two actors: their midpoint), half_window_m [m] wide each side (default 35,
+        widened until both actors fit); None when the step is not in the log."""
         log = self.result.log
         states = log.states
         k = _state_row(states, step)
@@ -114,6 +115,14 @@ class SceneMaker:
             for a in present
         }
         title = f"step {int(states.steps[k])}  t = {float(states.t_s[k]):.2f} s"
+        if centre_xy is None and len(present) > 1:
+            # both actors in the picture, however far apart (a cut-in "ahead" along the route
+            # can be a block away)
+            xy = np.stack([snap.xy[rows[a]] for a in present])
+            centre_xy = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+            span_m = float(np.max(xy.max(axis=0) - xy.min(axis=0)))
+            base = renderer.half_window_m if half_window_m is None else half_window_m
+            half_window_m = max(base, span_m / 2.0 + FIT_MARGIN_M)
         uri = renderer.render(snap, highlight, title, claims, centre_xy, labels, half_window_m)
         return uri, self._caption(wanted, present)
 

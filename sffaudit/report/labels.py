@@ -34,7 +34,13 @@ PHRASES = {
 # Name suffixes that only repeat the unit.
 UNIT_SUFFIXES = ("mps3", "mps2", "mps", "radps2", "radps", "rad", "m", "s")
 # Registry units as printed; units not listed print as registered.
-UNIT_TEXT = {"m/s^2": "m/s²", "m/s^3": "m/s³", "rad/s^2": "rad/s²", "m^2": "m²", "m^2 s": "m²·s"}
+UNIT_TEXT = {
+    "m/s^2": "m/s²",
+    "m/s^3": "m/s³",
+    "rad/s^2": "rad/s²",
+    "m^2": "m²",
+    "m^2 s": "m²·s",
+}
 UNITLESS = frozenset({"count", "bool", ""})
 
 

@@ -74,7 +74,7 @@ def test_sections_and_identity(report_dir, result):
 
 
 def test_invalid_metric_shows_na(report_dir):
-    page = _page(report_dir)
+    page = _page(report_dir).split("id='metrics'", 1)[1]
     row = re.search(r"<tr><td[^>]*>min TTC \[s\]</td>(.*?)</tr>", page)
     assert row is not None
     assert ">n/a<" in row.group(1) and ">no<" in row.group(1)

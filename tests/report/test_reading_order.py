@@ -122,6 +122,9 @@ def test_collision_picture_is_centred_on_the_contact(result):
     assert np.mean(ax.get_xlim()) == xa + 3.0 and np.mean(ax.get_ylim()) == ya - 2.0
     assert np.diff(ax.get_xlim())[0] == 2 * CLOSE_UP_HALF_WINDOW_M
     assert "claimed sets" in card and "#0" in card and "#1" in card
-    # without a contact point: centred on the first vehicle
+    # without a contact point: centred between the two vehicles, both in the picture
     collision_cards(result, maker, [dataclasses.replace(c, x=float("nan"), y=float("nan"))])
-    assert np.mean(ax.get_xlim()) == xa
+    xb = float(snap.x[snap.index_of(c.b_id)])
+    assert np.mean(ax.get_xlim()) == (xa + xb) / 2.0
+    lo, hi = ax.get_xlim()
+    assert lo < min(xa, xb) and max(xa, xb) < hi

@@ -21,7 +21,7 @@ def test_trace_lists_every_moment_and_verdict(result):
     assert [h[3] for h in headings] == [m["why"].replace("_", "\\_") for m in result.moments]
     assert text.count("- **decision:**") == len(result.moments)
     assert "chosen accel \\-6 m/s²" in text or "chosen accel -6 m/s²" in text
-    assert "| ego\\_max\\_rho |" in text
+    assert f"| {md_escape('ego max ρ [m²·s]')} |" in text  # readable, with its unit
     (row,) = [ln for ln in text.splitlines() if ln.startswith("| 200 |")]
     assert "active\\_front" in row and "0 \\(step 180\\)" in row
 
