@@ -21,7 +21,6 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from sffaudit.report.actors import relabel, vehicle_id
-from sffaudit.report.fleet import fleet_png
 from sffaudit.report.fmt import NA, flatten, fmt_num, is_missing
 from sffaudit.report.html_collisions import collisions_section
 from sffaudit.report.html_config import configuration_sections
@@ -30,6 +29,7 @@ from sffaudit.report.html_parts import esc, kv_table, table
 from sffaudit.report.labels import metric_label, unit_text
 from sffaudit.report.timeline import MARKER_COLORS, MARKER_LABELS, collect_markers, timeline_png
 from sffaudit.report.trace_md import truncation_note
+from sffaudit.report.traffic import fleet_png
 from sffaudit.report.triggers import triggers_section
 from sffaudit.report.verdict import verdict_section
 
