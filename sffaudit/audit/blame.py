@@ -5,7 +5,10 @@ The verdict for a collision between A and B at step k_c:
 1. SFF: each actor's constraint margins against the other over the window [k_c - W, k_c]
    (pair rows with rho > 0; rho = 0 means zero force and a satisfied constraint). The actor that
    violated first (margin < -tol) is at fault; if both started violating within `tie_s` of each
-   other, the tie is broken by a traffic rule broken in the window (a red light), then by geometry.
+   other, or neither did, the tie is broken by a traffic rule broken in the window (a red light),
+   then by the junction's right of way when the log carries one (`right_of_way`: the actor whose
+   link had to yield, e.g. a left turn on a permissive green against oncoming traffic), then by
+   geometry.
 2. Geometry (nuPlan's taxonomy), from A's point of view: stopped_ego (A at standstill: not at
    fault), stopped_track (B at standstill: A at fault), active_front (A's front hit B), active_rear
    (B hit A from behind: not at fault), active_lateral (side contact: the actor moving towards the
@@ -20,6 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from sffaudit.audit.right_of_way import RightOfWay
 from sffaudit.log.findings import AuditEvent, Collision, Violation
 from sffaudit.log.types import StateSeries
 
@@ -117,6 +121,7 @@ def blame(
     window_s: float = 3.0,
     tie_s: float = 0.25,
     tol: float = 1e-6,
+    right_of_way: RightOfWay | None = None,
 ) -> list[Collision]:
     """Each collision with its blame verdict filled in (from step, row, a_id, b_id)."""
     window = int(round(window_s / dt_s))
@@ -129,7 +134,7 @@ def blame(
         va = _first_violation(pairs, a_id, b_id, step - window, step, tol)
         vb = _first_violation(pairs, b_id, a_id, step - window, step, tol)
         red = {e.actor for e in events if e.kind == "red_light" and step - window <= e.step <= step}
-        basis, at_fault = "", []
+        basis, at_fault, why = "", [], ""
         fa, fb = va.first_step, vb.first_step
         if fa is not None or fb is not None:
             if fb is None or (fa is not None and fa < fb - tie):
@@ -137,18 +142,13 @@ def blame(
             elif fa is None or fb < fa - tie:
                 at_fault, basis = [b_id], "sff"
             else:  # both left the constraint at about the same time
-                runners = [x for x in (a_id, b_id) if x in red]
-                if len(runners) == 1:
-                    at_fault, basis = runners, "sff+red_light"
-                else:
-                    at_fault = [
-                        int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)
-                    ]
-                    basis = "sff+geometry"
+                at_fault, basis, why = _rules(series, row, ca, cb, cls, red, right_of_way, window)
+                basis = "sff+" + basis
         else:
-            at_fault = [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)]
-            basis = "geometry"
+            at_fault, basis, why = _rules(series, row, ca, cb, cls, red, right_of_way, window)
         verdict = _verdict_text(a_id, b_id, cls, va, vb, at_fault, basis, red)
+        if why:
+            verdict = verdict[:-1] + f"; right of way: {why}."
         out.append(
             dataclasses.replace(
                 c,
@@ -162,6 +162,28 @@ def blame(
             )
         )
     return out
+
+
+def _rules(
+    series: StateSeries,
+    row: int,
+    ca: int,
+    cb: int,
+    cls: str,
+    red: set[int],
+    right_of_way: RightOfWay | None,
+    window: int,
+) -> tuple[list[int], str, str]:
+    """Tie-break by traffic rules, then geometry: (actor ids at fault, basis, why)."""
+    a_id, b_id = int(series.ids[ca]), int(series.ids[cb])
+    runners = [x for x in (a_id, b_id) if x in red]
+    if len(runners) == 1:
+        return runners, "red_light", ""
+    if right_of_way is not None:
+        col, why = right_of_way.who_yields(series, row, ca, cb, window)
+        if col is not None:
+            return [int(series.ids[col])], "right_of_way", why
+    return [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)], "geometry", ""
 
 
 def _verdict_text(

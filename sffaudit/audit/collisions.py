@@ -12,6 +12,8 @@ from sffaudit.audit.geometry import contact_onsets, detect_contacts
 from sffaudit.log.findings import Collision
 from sffaudit.log.types import StateSeries
 
+IMPACT_ROWS = 1  # the impact depth is the deepest overlap of an episode's first 1 + this rows
+
 
 def find_collisions(
     series: StateSeries,
@@ -24,36 +26,55 @@ def find_collisions(
     (step, a_id, b_id): row, step, t_s, a_id < b_id, penetration_m, x, y (midpoint), source
     "geometry" | "log" | "both".
 
-    A log collision event and a geometric contact onset of the same pair within `match_steps`
-    steps are one collision, dated at the earlier of the two. Touching without penetration
-    beyond `min_penetration_m` (grazing corners) is not a collision.
+    Every log collision event of a pair that falls within one of its geometric contact
+    episodes (extended by `match_steps` steps on both sides) is that collision, dated at the
+    earlier of the two; several records of one episode are one collision. `penetration_m` is
+    the deepest overlap over the episode's first `IMPACT_ROWS` + 1 rows: the depth of the
+    impact, not of the bodies passing through each other afterwards (SUMO with
+    `--collision.action warn` lets them drive on). Touching without penetration beyond
+    `min_penetration_m` anywhere in its episode (grazing corners) is not a collision unless the
+    log reports one there.
     """
-    onsets = contact_onsets(detect_contacts(series, min_penetration_m))
-    # pair -> [row, step, penetration_m, source] of each contact found so far
+    contacts = detect_contacts(series, 0.0)
+    onsets = contact_onsets(contacts)
+    depth = _impact_depth(series, contacts, onsets, IMPACT_ROWS)
+    # pair -> [row, step, penetration_m, source, last_step, deepest_m] of each contact episode
     found: dict[tuple[int, int], list[list[Any]]] = {}
-    for r, a, b, pen in zip(
-        onsets["row"], onsets["a"], onsets["b"], onsets["penetration_m"], strict=True
+    for r, last, a, b, pen, deepest in zip(
+        onsets["row"],
+        onsets["last_row"],
+        onsets["a"],
+        onsets["b"],
+        depth,
+        onsets["penetration_m"],
+        strict=True,
     ):
         ia, ib = int(series.ids[a]), int(series.ids[b])
         key = (min(ia, ib), max(ia, ib))
-        found.setdefault(key, []).append([int(r), int(series.steps[r]), float(pen), "geometry"])
+        found.setdefault(key, []).append(
+            [int(r), int(series.steps[r]), float(pen), "geometry", int(series.steps[last]), deepest]
+        )
     if not log_events.empty:
         coll = log_events[log_events["kind"] == "collision"]
         for step, a, b in zip(coll["step"], coll["actor"], coll["other"], strict=True):
-            key = (int(min(a, b)), int(max(a, b)))
-            hits = [c for c in found.get(key, []) if abs(c[1] - int(step)) <= match_steps]
+            key, step = (int(min(a, b)), int(max(a, b))), int(step)
+            hits = [
+                c for c in found.get(key, []) if c[1] - match_steps <= step <= c[4] + match_steps
+            ]
             if hits:
-                for c in hits:
-                    c[3] = "both"
-                    if int(step) < c[1]:
-                        c[0], c[1] = int(np.searchsorted(series.steps, step)), int(step)
+                c = min(hits, key=lambda h: abs(h[1] - step))
+                c[3] = "both" if c[3] != "log" else "log"
+                if step < c[1]:
+                    c[0], c[1] = int(np.searchsorted(series.steps, step)), step
                 continue
             row = int(min(np.searchsorted(series.steps, step), series.n_steps - 1))
-            found.setdefault(key, []).append([row, int(step), float("nan"), "log"])
+            found.setdefault(key, []).append([row, step, float("nan"), "log", step, 0.0])
     out = []
     for (ia, ib), items in found.items():
         ca, cb = series.column(ia), series.column(ib)
-        for r, step, pen, source in items:
+        for r, step, pen, source, _last, deepest in items:
+            if source == "geometry" and not deepest > min_penetration_m:
+                continue  # grazing: touching boxes nobody reported
             out.append(
                 Collision(
                     row=r,
@@ -68,3 +89,35 @@ def find_collisions(
                 )
             )
     return sorted(out, key=lambda c: (c.step, c.a_id, c.b_id))
+
+
+def _impact_depth(
+    series: StateSeries,
+    contacts: dict[str, np.ndarray],
+    onsets: dict[str, np.ndarray],
+    first_rows: int,
+) -> np.ndarray:
+    """Deepest penetration [m] (E,) of each episode over its rows onset .. onset + first_rows."""
+    if onsets["row"].size == 0:
+        return np.zeros(0)
+    n = np.int64(series.n_actors)
+    pair = contacts["a"].astype(np.int64) * n + contacts["b"]
+    ep_pair = onsets["a"].astype(np.int64) * n + onsets["b"]
+    order = np.lexsort((contacts["row"], pair))
+    pair_s, row_s, pen_s = pair[order], contacts["row"][order], contacts["penetration_m"][order]
+    # episode of each contact: the last onset of its pair at or before its row
+    ep_order = np.lexsort((onsets["row"], ep_pair))
+    ep_key = np.stack([ep_pair[ep_order], onsets["row"][ep_order]], axis=1)
+    idx = (
+        np.searchsorted(
+            ep_key[:, 0] * (series.n_steps + 1) + ep_key[:, 1],
+            pair_s * (series.n_steps + 1) + row_s,
+            side="right",
+        )
+        - 1
+    )
+    ep = ep_order[idx]
+    early = row_s <= onsets["row"][ep] + first_rows
+    out = np.zeros(onsets["row"].size)
+    np.maximum.at(out, ep[early], pen_s[early])
+    return out

@@ -19,6 +19,7 @@ from sffaudit.audit.consistency import check_consistency
 from sffaudit.audit.geometry import ego_ttc
 from sffaudit.audit.moments import select_moments
 from sffaudit.audit.result import AuditConfig, AuditResult
+from sffaudit.audit.right_of_way import RightOfWay
 from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
 from sffaudit.audit.summary import build_summary
 from sffaudit.audit.triggers import detect_triggers
@@ -195,6 +196,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         dt_s=log.dt_s,
         window_s=config.blame_window_s,
         tol=config.violation_tol,
+        right_of_way=RightOfWay.from_log(log.road_map, log.light_ids, log.lights),
     )
     triggers = detect_triggers(
         series, events, pairs, log.road_map, ego_id, hard_brake_mps2=config.hard_brake_mps2

@@ -3,11 +3,15 @@
 `load_sumo` reads and checks every input (the FCD is scanned once, streamed) and returns a
 `SumoDrive` whose `iter_steps()` streams converted `ActorStates` and events step by step;
 `import_sumo` writes them with `RunWriter`. Our actor ids are assigned in order of first
-appearance in the FCD; `RunMeta.scenario["sumo_ids"][j]` is the SUMO id of actor j.
+appearance in the FCD; `RunMeta.scenario["sumo_ids"][j]` is the SUMO id of actor j. Bodies
+follow the driven path (`sumo_body`); signal states come from the network's programs or SUMO's
+tls-state output (`sumo_signals`); a vehicle whose front enters a junction lane while its link
+shows red gets a `red_light` event.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from collections import Counter, defaultdict
@@ -19,10 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit.importers.sumo_body import PathBodies
 from sffaudit.importers.sumo_collisions import SumoCollision, read_collisions
-from sffaudit.importers.sumo_fcd import FcdIndex, FcdLimits, front_to_centre, iter_fcd, scan_fcd
+from sffaudit.importers.sumo_fcd import FcdIndex, FcdLimits, FcdStep, iter_fcd, scan_fcd
 from sffaudit.importers.sumo_fcd import step_of as fcd_step_of
 from sffaudit.importers.sumo_net import SumoNet, read_net
+from sffaudit.importers.sumo_signals import TlsStates, read_tls_states
 from sffaudit.importers.sumo_vtypes import VType, default_vtype, read_vtypes
 from sffaudit.importers.xmlstream import SumoInputError
 from sffaudit.log.types import (
@@ -56,6 +62,7 @@ class ImportSummary:
     n_collisions_unmatched: int
     has_acceleration: bool
     unknown_types: tuple[str, ...] = ()
+    n_red_light: int = 0
 
 
 @dataclass(frozen=True)
@@ -86,17 +93,27 @@ class SumoDrive:
     vtypes: dict[str, VType]
     unknown_types: tuple[str, ...]
     scenario: dict[str, object] = field(default_factory=dict)
+    tls: TlsStates | None = None
+    tls_path: Path | None = None
 
     @property
     def n_actors(self) -> int:
         return int(self.kind.shape[0])
 
-    def lights(self) -> TrafficLights:
-        """Every signal group OFF: SUMO's FCD carries no light states."""
-        g = int(self.net.road_map.signal_junction.shape[0])
-        return TrafficLights(
-            ids=np.arange(g, dtype=np.int32), state=np.full(g, LightState.OFF, dtype=np.int8)
+    @property
+    def n_steps(self) -> int:
+        return fcd_step_of(self.index.t_end_s, self.index, self.fcd_path) + 1
+
+    def light_table(self) -> np.ndarray:
+        """LightState (T, G) int8 of every signal group at every step of the time grid: from
+        the tls-state output when given, else from the network's static programs."""
+        t_s = self.index.t0_s + self.index.dt_s * np.arange(self.n_steps)
+        where = (
+            f"tls-state file {self.tls_path}"
+            if self.tls is not None
+            else (f"network file {self.net.road_map.name}")
         )
+        return self.net.signals.lights(t_s, self.net.programs, self.tls, where)
 
     def vehicle_specs(self) -> dict[str, dict[str, object]]:
         """One spec per ActorKind value: the vType most actors of that kind use."""
@@ -120,7 +137,7 @@ class SumoDrive:
             source="sumo",
             seed=0,
             dt_s=self.index.dt_s,
-            steps_planned=fcd_step_of(self.index.t_end_s, self.index, self.fcd_path) + 1,
+            steps_planned=self.n_steps,
             policy="sumo" if self.ego_id >= 0 else "none",
             policy_params={},
             scenario=self.scenario,
@@ -130,21 +147,26 @@ class SumoDrive:
             git_commit=git_commit,
         )
 
-    def iter_steps(self, limits: FcdLimits | None = None) -> Iterator[SumoStep]:
-        """Stream the FCD again and convert each timestep (vectorised over its vehicles)."""
+    def iter_steps(
+        self, limits: FcdLimits | None = None, lights: np.ndarray | None = None
+    ) -> Iterator[SumoStep]:
+        """Stream the FCD again and convert each timestep (vectorised over its vehicles).
+        `lights` (T, G) from `light_table` adds the red-light events."""
         n = self.n_actors
         dt = self.index.dt_s
         prev_step = np.full(n, -2, np.int64)
         prev_speed = np.zeros(n)
         prev_yaw = np.zeros(n)
+        prev_lane = np.full(n, -1, np.int32)
+        bodies = PathBodies(self.length_m, dt)
         lane_index = self.net.lane_index
         lane_cache: dict[str, int] = {}
         for raw in iter_fcd(self.fcd_path, self.index, limits):
             j = raw.ids
-            x, y, yaw = front_to_centre(
-                raw.x_front_m, raw.y_front_m, raw.angle_deg, self.length_m[j]
-            )
             speed = raw.speed_mps
+            x, y, yaw, body_m = bodies.place(
+                raw.step, j, raw.x_front_m, raw.y_front_m, raw.angle_deg, speed, self.length_m[j]
+            )
             continuing = prev_step[j] == raw.step - 1
             accel = np.where(
                 np.isnan(raw.accel_mps2),
@@ -179,15 +201,47 @@ class SumoDrive:
                 speed=speed,
                 accel=accel,
                 steer=steer,
-                length=self.length_m[j],
+                length=body_m,
                 width=self.width_m[j],
                 lane=lanes,
                 flags=flags,
             )
+            reds = self._red_lights(raw, lanes, prev_lane[j], continuing, lights)
             prev_step[j] = raw.step
             prev_speed[j] = speed
             prev_yaw[j] = yaw
-            yield SumoStep(raw.step, raw.t_s, states, self._events(raw.step, raw.t_s, states))
+            prev_lane[j] = lanes
+            events = reds + self._events(raw.step, raw.t_s, states)
+            yield SumoStep(raw.step, raw.t_s, states, events)
+
+    def _red_lights(
+        self,
+        raw: FcdStep,
+        lanes: np.ndarray,
+        prev_lanes: np.ndarray,
+        continuing: np.ndarray,
+        lights: np.ndarray | None,
+    ) -> tuple[Event, ...]:
+        """A `red_light` event per vehicle whose front entered a signalised junction lane
+        between the previous step and this one while that link showed red."""
+        if lights is None or raw.step == 0 or lights.shape[1] == 0:
+            return ()
+        group = np.where(lanes >= 0, self.net.entry_group[np.maximum(lanes, 0)], -1)
+        entered = continuing & (lanes != prev_lanes) & (group >= 0)
+        red = entered & (lights[raw.step - 1, np.maximum(group, 0)] == LightState.RED)
+        links = self.net.signal_links
+        return tuple(
+            Event(
+                step=raw.step,
+                t_s=raw.t_s,
+                kind=EventKind.RED_LIGHT,
+                actor=int(raw.ids[r]),
+                x=float(raw.x_front_m[r]),
+                y=float(raw.y_front_m[r]),
+                detail=f"tl {links[group[r]]['tl']} lane {raw.lanes[r]}",
+            )
+            for r in np.flatnonzero(red)
+        )
 
     def _events(self, step: int, t_s: float, states: ActorStates) -> tuple[Event, ...]:
         out = []
@@ -251,19 +305,21 @@ def load_sumo(
     ego_id: str | None = None,
     dt_s: float | None = None,
     limits: FcdLimits | None = None,
+    tls_path: str | Path | None = None,
+    default_size_m: tuple[float, float] | None = None,
 ) -> SumoDrive:
     """Read and check every input; the FCD is only scanned here. Raises `SumoInputError`
-    (bad or unsafe file) or `ConfigError` (an `ego_id` that is not in the FCD)."""
+    (bad or unsafe file; vehicle types without sizes unless `default_size_m` = (length,
+    width) [m] is given) or `ConfigError` (an `ego_id` that is not in the FCD)."""
     fcd_path, net_path = Path(fcd_path), Path(net_path)
     limits = limits or FcdLimits()
     vtypes = read_vtypes(types_path, limits.xml) if types_path is not None else {}
     net = read_net(net_path, limits.xml)
+    tls = read_tls_states(tls_path, limits.xml) if tls_path is not None else None
     index = scan_fcd(fcd_path, dt_s, limits)
     resolved = [vtypes.get(t) for t in index.types]
     unknown = tuple(sorted({t for t, v in zip(index.types, resolved, strict=True) if v is None}))
-    table = [
-        v if v is not None else default_vtype(t) for t, v in zip(index.types, resolved, strict=True)
-    ]
+    table = _sized_types(index.types, resolved, unknown, default_size_m, fcd_path, types_path)
     kind = np.array([int(v.kind) for v in table], dtype=np.int8)
     length_m = np.array([v.length_m for v in table], dtype=np.float64)
     spec_steer = np.array([v.spec().max_steer_rad for v in table], dtype=np.float64)
@@ -300,9 +356,14 @@ def load_sumo(
         "sumo_ids": list(index.sumo_ids),
         "sumo_types": list(index.types),
         "sumo_lane_ids": list(net.road_map.extra.get("sumo_lane_ids", [])),
-        "lights": "off (FCD has no light states)",
+        "lights": f"tls-state file {Path(tls_path).name}"
+        if tls_path is not None
+        else ("static programs of the network"),
     }
-    for key, p in (("types", types_path), ("collisions", collisions_path)):
+    if default_size_m is not None and unknown:
+        scenario["default_size_m"] = list(default_size_m)
+        scenario["types_without_size"] = list(unknown)
+    for key, p in (("types", types_path), ("collisions", collisions_path), ("tls", tls_path)):
         if p is not None:
             scenario[key] = Path(p).name
             scenario[f"{key}_sha256"] = _sha256(Path(p))
@@ -323,7 +384,40 @@ def load_sumo(
         vtypes=vtypes,
         unknown_types=unknown,
         scenario=scenario,
+        tls=tls,
+        tls_path=Path(tls_path) if tls_path is not None else None,
     )
+
+
+def _sized_types(
+    types: tuple[str, ...],
+    resolved: list[VType | None],
+    unknown: tuple[str, ...],
+    default_size_m: tuple[float, float] | None,
+    fcd_path: Path,
+    types_path: str | Path | None,
+) -> list[VType]:
+    """One VType per actor; types nobody sized get `default_size_m` or raise."""
+    if unknown and default_size_m is None:
+        shown = ", ".join(repr(t) for t in unknown[:10]) + (" ..." if len(unknown) > 10 else "")
+        src = f"types file {types_path}" if types_path is not None else "no --types file"
+        raise SumoInputError(
+            f"FCD file {fcd_path} uses vehicle types without sizes ({src} defines none of "
+            f"{shown}); pass --types with their vTypes or --default-size LENGTH WIDTH."
+        )
+    if default_size_m is not None:
+        length, width = default_size_m
+        if not (np.isfinite(length) and np.isfinite(width) and length > 0 and width > 0):
+            raise SumoInputError(f"--default-size {length} {width}: both must be positive.")
+    out = []
+    for t, v in zip(types, resolved, strict=True):
+        if v is None:
+            assert default_size_m is not None
+            v = dataclasses.replace(
+                default_vtype(t), length_m=default_size_m[0], width_m=default_size_m[1]
+            )
+        out.append(v)
+    return out
 
 
 def import_sumo(
@@ -339,6 +433,8 @@ def import_sumo(
     package_versions: dict[str, str] | None = None,
     git_commit: str = "unknown",
     limits: FcdLimits | None = None,
+    tls_path: str | Path | None = None,
+    default_size_m: tuple[float, float] | None = None,
 ) -> ImportSummary:
     """Convert a SUMO drive into an MCAP log at `out_path`.
 
@@ -357,20 +453,25 @@ def import_sumo(
         ego_id=ego_id,
         dt_s=dt_s,
         limits=limits,
+        tls_path=tls_path,
+        default_size_m=default_size_m,
     )
     tmp = out_path.with_name(out_path.name + ".partial")
-    lights = drive.lights()
-    n_steps = n_events = 0
+    table = drive.light_table()
+    light_ids = np.arange(table.shape[1], dtype=np.int32)
+    n_steps = n_events = n_red = 0
     last_t = 0.0
     ok = False
     writer = RunWriter(
         tmp, drive.meta(package_versions, git_commit), drive.net.road_map, force=True
     )
     try:
-        for s in drive.iter_steps(limits):
+        for s in drive.iter_steps(limits, table):
+            lights = TrafficLights(ids=light_ids, state=table[s.step])
             writer.write_step(s.step, s.t_s, s.states, lights=lights, events=s.events)
             n_steps += 1
-            n_events += len(s.events)
+            n_red += sum(e.kind == EventKind.RED_LIGHT for e in s.events)
+            n_events += sum(e.kind == EventKind.COLLISION for e in s.events)
             last_t = s.t_s
         ok = True
     finally:
@@ -392,6 +493,7 @@ def import_sumo(
         - n_events,
         has_acceleration=drive.index.has_acceleration,
         unknown_types=drive.unknown_types,
+        n_red_light=n_red,
     )
 
 

@@ -4,8 +4,9 @@ Normal lanes become road lanes (shape, width, speed); lanes of `function="intern
 become junction connectors. Successors follow `<connection>` elements (through `via` when
 given); left/right neighbours follow the lane index within an edge (SUMO index 0 is the
 rightmost lane). A stop line sits at the end of each lane that enters a traffic-light
-junction; links of one lane whose state columns agree in every phase of the `tlLogic` (green
-`G` and permissive `g` counted alike) share one signal group. Junction centres and radii come
+junction; links of one lane whose state columns agree in every phase of the `tlLogic` (priority
+`G` and permissive `g` told apart) share one signal group. Programs, link states and right of
+way: `sumo_signals`, `sumo_links`. Junction centres and radii come
 from `<junction>` shapes (internal junction points are skipped).
 """
 
@@ -17,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sffaudit.importers.sumo_links import JunctionRequests, right_of_way
+from sffaudit.importers.sumo_signals import SignalTable, TlProgram, program_from_attrs
 from sffaudit.importers.xmlstream import SumoInputError, XmlLimits, attr_float, attr_str, iter_xml
 from sffaudit.log.roadmap import TURN_LEFT, TURN_NONE, TURN_RIGHT, TURN_STRAIGHT, RoadMap
 
@@ -30,7 +33,7 @@ _TURN_BY_DIR = {
     "r": TURN_RIGHT,
     "R": TURN_RIGHT,
 }
-_NET_TAGS = frozenset({"edge", "lane", "junction", "connection", "tlLogic", "phase"})
+_NET_TAGS = frozenset({"edge", "lane", "junction", "connection", "tlLogic", "phase", "request"})
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,9 @@ class SumoNet:
     lane_index: dict[str, int]
     junction_ids: tuple[str, ...]
     signal_links: tuple[dict[str, object], ...] = field(default=())
+    programs: dict[str, TlProgram] = field(default_factory=dict)
+    signals: SignalTable = field(default_factory=lambda: SignalTable((), np.zeros(0, np.int64)))
+    entry_group: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
 
 def parse_shape(raw: str, path: Path, what: str, owner: str) -> np.ndarray:
@@ -88,8 +94,11 @@ def read_net(path: str | Path, limits: XmlLimits | None = None) -> SumoNet:
     edge_stack: list[tuple[str, bool]] = []
     connections: list[dict[str, str]] = []
     junctions: list[tuple[str, float, float, float]] = []
-    tl_phases: dict[str, list[str]] = defaultdict(list)
+    tl_attrs: dict[str, dict[str, str]] = {}
+    tl_phase_attrs: dict[str, list[dict[str, str]]] = defaultdict(list)
+    requests = JunctionRequests()
     current_tl: str | None = None
+    current_junction: str | None = None
     saw_net = False
     for event, tag, attrs in iter_xml(path, _NET_TAGS | {"net"}, what, limits):
         if tag == "net":
@@ -100,6 +109,8 @@ def read_net(path: str | Path, limits: XmlLimits | None = None) -> SumoNet:
                 edge_stack.pop()
             elif tag == "tlLogic":
                 current_tl = None
+            elif tag == "junction":
+                current_junction = None
             continue
         assert attrs is not None
         if tag == "edge":
@@ -127,6 +138,8 @@ def read_net(path: str | Path, limits: XmlLimits | None = None) -> SumoNet:
             if attrs.get("type") == "internal":
                 continue
             jid = attr_str(attrs, "id", path, what)
+            current_junction = jid
+            requests.inc_lanes[jid] = attrs.get("incLanes", "").split()
             cx = attr_float(attrs, "x", path, what)
             cy = attr_float(attrs, "y", path, what)
             radius = 1.0
@@ -136,16 +149,23 @@ def read_net(path: str | Path, limits: XmlLimits | None = None) -> SumoNet:
             junctions.append((jid, cx, cy, radius))
         elif tag == "connection":
             connections.append(attrs)
+        elif tag == "request" and current_junction is not None:
+            requests.add(current_junction, attrs, path)
         elif tag == "tlLogic":
             current_tl = attr_str(attrs, "id", path, what)
-            tl_phases[current_tl] = []
+            if current_tl in tl_attrs:  # a second program of one tl: the first one runs
+                current_tl = None
+                continue
+            tl_attrs[current_tl] = attrs
+            tl_phase_attrs[current_tl] = []
         elif tag == "phase" and current_tl is not None:
-            tl_phases[current_tl].append(attr_str(attrs, "state", path, what))
+            tl_phase_attrs[current_tl].append(attrs)
     if not saw_net:
         raise SumoInputError(f"{what} file {path} has no <net> element; is it a SUMO network?")
     if not lanes:
         raise SumoInputError(f"{what} file {path} defines no lanes.")
-    return _build(path, lanes, edge_to, connections, junctions, dict(tl_phases))
+    programs = {tl: program_from_attrs(a, tl_phase_attrs[tl], path) for tl, a in tl_attrs.items()}
+    return _build(path, lanes, edge_to, connections, junctions, programs, requests)
 
 
 def _build(
@@ -154,7 +174,8 @@ def _build(
     edge_to: dict[str, str],
     connections: list[dict[str, str]],
     junctions: list[tuple[str, float, float, float]],
-    tl_phases: dict[str, list[str]],
+    programs: dict[str, TlProgram],
+    requests: JunctionRequests,
 ) -> SumoNet:
     what = "network"
     lane_index: dict[str, int] = {}
@@ -211,9 +232,24 @@ def _build(
                     f"{what} file {path} has a <connection> whose linkIndex is not an integer."
                 ) from None
 
+    tl_phases = {tl: list(p.states) for tl, p in programs.items()}
     stop_lane, stop_s, stop_signal, signal_junction, signal_links = _signals(
         lanes, tl_links, tl_phases, edge_to, junction_index
     )
+    group_of_link = {
+        (str(g["tl"]), int(li)): k
+        for k, g in enumerate(signal_links)
+        for li in g["link_indices"]  # type: ignore[attr-defined]
+    }
+    row, entry_group = right_of_way(
+        path, [ln.sumo_id for ln in lanes], lane_index, connections, requests, group_of_link
+    )
+    row["group_green"] = [
+        "".join(
+            sorted({c for p in tl_phases.get(str(g["tl"]), []) for c in _column(p, g)} & {"G", "g"})
+        )
+        for g in signal_links
+    ]
     succ_lists = [sorted(s) for s in succ_sets]
     counts = np.array([ln.points.shape[0] for ln in lanes], dtype=np.int64)
     road_map = RoadMap(
@@ -241,13 +277,31 @@ def _build(
             "sumo_lane_ids": [ln.sumo_id for ln in lanes],
             "sumo_junction_ids": [j[0] for j in junctions],
             "sumo_signals": signal_links,
+            "sumo_right_of_way": row,
         },
     )
     try:
         road_map.check()
     except ValueError as exc:
         raise SumoInputError(f"{what} file {path} gives an unusable road map ({exc}).") from None
-    return SumoNet(road_map, lane_index, tuple(j[0] for j in junctions), tuple(signal_links))
+    signals = SignalTable(
+        tuple(str(g["tl"]) for g in signal_links),
+        np.array([min(g["link_indices"]) for g in signal_links], dtype=np.int64),  # type: ignore[call-overload]
+    )
+    return SumoNet(
+        road_map,
+        lane_index,
+        tuple(j[0] for j in junctions),
+        tuple(signal_links),
+        programs,
+        signals,
+        entry_group,
+    )
+
+
+def _column(phase_state: str, group: dict[str, object]) -> str:
+    """The characters of one phase state string at a group's links."""
+    return "".join(phase_state[li] for li in group["link_indices"] if li < len(phase_state))  # type: ignore[attr-defined]
 
 
 def _signals(
@@ -257,7 +311,8 @@ def _signals(
     edge_to: dict[str, str],
     junction_index: dict[str, int],
 ) -> tuple[list[int], list[float], list[int], list[int], list[dict[str, object]]]:
-    """Stop lines and signal groups: one group per (tl, lane, column pattern over phases)."""
+    """Stop lines and signal groups: one group per (tl, lane, column pattern over phases; `G`
+    and `g` told apart, so a group is all priority or all permissive in each phase)."""
     stop_lane: list[int] = []
     stop_s: list[float] = []
     stop_signal: list[int] = []
@@ -267,7 +322,7 @@ def _signals(
         phases = tl_phases.get(tl, [])
         groups: dict[str, list[int]] = defaultdict(list)
         for li in sorted(set(link_indices)):
-            column = "".join(p[li].upper() if li < len(p) else "?" for p in phases)
+            column = "".join(p[li] if li < len(p) else "?" for p in phases)
             groups[column or f"link{li}"].append(li)
         seg = np.diff(lanes[src].points, axis=0)
         length_m = float(np.sum(np.hypot(seg[:, 0], seg[:, 1])))
