@@ -1,15 +1,18 @@
-"""Collision blame: who left the SFF constraint first before contact, beside the nuPlan-style
-geometric class.
+"""Collision blame: a traffic rule broken by one of the two, else who left the SFF constraint
+first before contact, beside the nuPlan-style geometric class.
 
 The verdict for a collision between A and B at step k_c:
-1. SFF: each actor's constraint margins against the other over the window [k_c - W, k_c]
-   (pair rows with rho > 0; rho = 0 means zero force and a satisfied constraint). The actor that
-   violated first (margin < -tol) is at fault; if both started violating within `tie_s` of each
-   other, or neither did, the tie is broken by a traffic rule broken in the window (a red light),
-   then by the junction's right of way when the log carries one (`right_of_way`: the actor whose
-   link had to yield, e.g. a left turn on a permissive green against oncoming traffic), then by
-   geometry.
-2. Geometry (nuPlan's taxonomy), from A's point of view: stopped_ego (A at standstill: not at
+1. Traffic rules, when exactly one of the two broke one (a law-abiding driver may rely on the
+   others keeping them, so the SFF claims of the one with priority do not count against it):
+   a red light run in the window [k_c - W, k_c] (basis "red_light"), then the junction's right
+   of way when the log carries one (`right_of_way`: the actor whose link had to yield and was
+   still moving at contact, e.g. a left turn on a permissive green against oncoming traffic;
+   basis "right_of_way").
+2. SFF: each actor's constraint margins against the other over the window (pair rows with
+   rho > 0; rho = 0 means zero force and a satisfied constraint). The actor that violated first
+   (margin < -tol) is at fault ("sff"); if both started violating within `tie_s` of each other
+   geometry decides ("sff+geometry"); if neither did, geometry alone ("geometry").
+3. Geometry (nuPlan's taxonomy), from A's point of view: stopped_ego (A at standstill: not at
    fault), stopped_track (B at standstill: A at fault), active_front (A's front hit B), active_rear
    (B hit A from behind: not at fault), active_lateral (side contact: the actor moving towards the
    other laterally is at fault).
@@ -134,18 +137,21 @@ def blame(
         va = _first_violation(pairs, a_id, b_id, step - window, step, tol)
         vb = _first_violation(pairs, b_id, a_id, step - window, step, tol)
         red = {e.actor for e in events if e.kind == "red_light" and step - window <= e.step <= step}
-        basis, at_fault, why = "", [], ""
+        at_fault, basis, why = _rules(series, row, ca, cb, red, right_of_way, window)
         fa, fb = va.first_step, vb.first_step
-        if fa is not None or fb is not None:
+        if basis:
+            pass
+        elif fa is not None or fb is not None:
             if fb is None or (fa is not None and fa < fb - tie):
                 at_fault, basis = [a_id], "sff"
             elif fa is None or fb < fa - tie:
                 at_fault, basis = [b_id], "sff"
             else:  # both left the constraint at about the same time
-                at_fault, basis, why = _rules(series, row, ca, cb, cls, red, right_of_way, window)
-                basis = "sff+" + basis
+                at_fault = [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)]
+                basis = "sff+geometry"
         else:
-            at_fault, basis, why = _rules(series, row, ca, cb, cls, red, right_of_way, window)
+            at_fault = [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)]
+            basis = "geometry"
         verdict = _verdict_text(a_id, b_id, cls, va, vb, at_fault, basis, red)
         if why:
             verdict = verdict[:-1] + f"; right of way: {why}."
@@ -169,21 +175,21 @@ def _rules(
     row: int,
     ca: int,
     cb: int,
-    cls: str,
     red: set[int],
     right_of_way: RightOfWay | None,
     window: int,
 ) -> tuple[list[int], str, str]:
-    """Tie-break by traffic rules, then geometry: (actor ids at fault, basis, why)."""
+    """The one of the two that broke a traffic rule: (actor ids at fault, basis, why); basis
+    "" when no rule decides."""
     a_id, b_id = int(series.ids[ca]), int(series.ids[cb])
     runners = [x for x in (a_id, b_id) if x in red]
     if len(runners) == 1:
         return runners, "red_light", ""
-    if right_of_way is not None:
+    if right_of_way is not None and not runners:
         col, why = right_of_way.who_yields(series, row, ca, cb, window)
-        if col is not None:
+        if col is not None and series.speed[row, col] >= STOPPED_MPS:
             return [int(series.ids[col])], "right_of_way", why
-    return [int(series.ids[x]) for x in _geometric_fault(series, row, ca, cb, cls)], "geometry", ""
+    return [], "", ""
 
 
 def _verdict_text(
