@@ -137,6 +137,16 @@ def import_sumo_cmd(
     out: Annotated[Path, typer.Option("-o", "--out", help="Output MCAP file.")],
     collisions: Annotated[Path | None, typer.Option(help="SUMO collision output.")] = None,
     types: Annotated[Path | None, typer.Option(help="vType or routes file with sizes.")] = None,
+    tls: Annotated[
+        Path | None,
+        typer.Option(help="SUMO tls-state output (SaveTLSStates); default: the net's programs."),
+    ] = None,
+    default_size: Annotated[
+        tuple[float, float] | None,
+        typer.Option(
+            metavar="LENGTH WIDTH", help="Size [m] of vehicle types --types does not define."
+        ),
+    ] = None,
     ego: Annotated[str | None, typer.Option(help="SUMO vehicle id to treat as ego.")] = None,
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
     fmt: Annotated[Format, typer.Option("--format", help=FORMAT_HELP)] = "text",
@@ -152,10 +162,18 @@ def import_sumo_cmd(
             out,
             collisions_path=collisions,
             types_path=types,
+            tls_path=tls,
+            default_size_m=default_size,
             ego_id=ego,
             force=force,
             package_versions=package_versions(),
             git_commit=git_commit(),
+        )
+    if summary.unknown_types and default_size is not None:
+        typer.echo(
+            f"warning: vehicle types without sizes ({', '.join(summary.unknown_types)}) "
+            f"imported as {default_size[0]:g} x {default_size[1]:g} m (--default-size).",
+            err=True,
         )
     fields = dataclasses.asdict(summary)
     if fmt == "json":
@@ -172,6 +190,7 @@ def import_sumo_cmd(
             ("collisions", f"{summary.n_collisions} ({summary.n_collisions_unmatched} unmatched)"),
             ("acceleration", "from the FCD" if summary.has_acceleration else "derived from speed"),
             ("unknown vehicle types", unknown),
+            ("red lights run", f"{summary.n_red_light}"),
         ],
         title="SUMO import",
     )

@@ -11,7 +11,6 @@ shows red gets a `red_light` event.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import os
 from collections import Counter, defaultdict
@@ -25,11 +24,12 @@ import numpy as np
 from sffaudit.errors import ConfigError, OutputExistsError
 from sffaudit.importers.sumo_body import PathBodies
 from sffaudit.importers.sumo_collisions import SumoCollision, read_collisions
-from sffaudit.importers.sumo_fcd import FcdIndex, FcdLimits, FcdStep, iter_fcd, scan_fcd
+from sffaudit.importers.sumo_events import collision_events, red_light_events
+from sffaudit.importers.sumo_fcd import FcdIndex, FcdLimits, iter_fcd, scan_fcd
 from sffaudit.importers.sumo_fcd import step_of as fcd_step_of
 from sffaudit.importers.sumo_net import SumoNet, read_net
 from sffaudit.importers.sumo_signals import TlsStates, read_tls_states
-from sffaudit.importers.sumo_vtypes import VType, default_vtype, read_vtypes
+from sffaudit.importers.sumo_vtypes import VType, default_vtype, read_vtypes, sized_types
 from sffaudit.importers.xmlstream import SumoInputError
 from sffaudit.log.types import (
     SCHEMA_VERSION,
@@ -37,7 +37,6 @@ from sffaudit.log.types import (
     ActorStates,
     Event,
     EventKind,
-    LightState,
     RunMeta,
     TrafficLights,
 )
@@ -206,65 +205,15 @@ class SumoDrive:
                 lane=lanes,
                 flags=flags,
             )
-            reds = self._red_lights(raw, lanes, prev_lane[j], continuing, lights)
+            reds = red_light_events(raw, lanes, prev_lane[j], continuing, lights, self.net)
             prev_step[j] = raw.step
             prev_speed[j] = speed
             prev_yaw[j] = yaw
             prev_lane[j] = lanes
-            events = reds + self._events(raw.step, raw.t_s, states)
+            events = reds + collision_events(
+                raw.step, raw.t_s, states, self.collisions.get(raw.step, ())
+            )
             yield SumoStep(raw.step, raw.t_s, states, events)
-
-    def _red_lights(
-        self,
-        raw: FcdStep,
-        lanes: np.ndarray,
-        prev_lanes: np.ndarray,
-        continuing: np.ndarray,
-        lights: np.ndarray | None,
-    ) -> tuple[Event, ...]:
-        """A `red_light` event per vehicle whose front entered a signalised junction lane
-        between the previous step and this one while that link showed red."""
-        if lights is None or raw.step == 0 or lights.shape[1] == 0:
-            return ()
-        group = np.where(lanes >= 0, self.net.entry_group[np.maximum(lanes, 0)], -1)
-        entered = continuing & (lanes != prev_lanes) & (group >= 0)
-        red = entered & (lights[raw.step - 1, np.maximum(group, 0)] == LightState.RED)
-        links = self.net.signal_links
-        return tuple(
-            Event(
-                step=raw.step,
-                t_s=raw.t_s,
-                kind=EventKind.RED_LIGHT,
-                actor=int(raw.ids[r]),
-                x=float(raw.x_front_m[r]),
-                y=float(raw.y_front_m[r]),
-                detail=f"tl {links[group[r]]['tl']} lane {raw.lanes[r]}",
-            )
-            for r in np.flatnonzero(red)
-        )
-
-    def _events(self, step: int, t_s: float, states: ActorStates) -> tuple[Event, ...]:
-        out = []
-        for a, b, c in self.collisions.get(step, ()):
-            x, y = c.x_m, c.y_m
-            if not np.isfinite(x):
-                rows = [states.index_of(a), states.index_of(b)]
-                rows = [r for r in rows if r >= 0]
-                x = float(np.mean(states.x[rows])) if rows else 0.0
-                y = float(np.mean(states.y[rows])) if rows else 0.0
-            out.append(
-                Event(
-                    step=step,
-                    t_s=t_s,
-                    kind=EventKind.COLLISION,
-                    actor=a,
-                    other=b,
-                    x=float(x),
-                    y=float(y),
-                    detail=f"sumo type={c.kind} lane={c.lane}",
-                )
-            )
-        return tuple(out)
 
 
 def _lookup(cache: dict[str, int], lane_index: dict[str, int], sumo_lane: str) -> int:
@@ -319,7 +268,7 @@ def load_sumo(
     index = scan_fcd(fcd_path, dt_s, limits)
     resolved = [vtypes.get(t) for t in index.types]
     unknown = tuple(sorted({t for t, v in zip(index.types, resolved, strict=True) if v is None}))
-    table = _sized_types(index.types, resolved, unknown, default_size_m, fcd_path, types_path)
+    table = sized_types(index.types, resolved, unknown, default_size_m, fcd_path, types_path)
     kind = np.array([int(v.kind) for v in table], dtype=np.int8)
     length_m = np.array([v.length_m for v in table], dtype=np.float64)
     spec_steer = np.array([v.spec().max_steer_rad for v in table], dtype=np.float64)
@@ -387,37 +336,6 @@ def load_sumo(
         tls=tls,
         tls_path=Path(tls_path) if tls_path is not None else None,
     )
-
-
-def _sized_types(
-    types: tuple[str, ...],
-    resolved: list[VType | None],
-    unknown: tuple[str, ...],
-    default_size_m: tuple[float, float] | None,
-    fcd_path: Path,
-    types_path: str | Path | None,
-) -> list[VType]:
-    """One VType per actor; types nobody sized get `default_size_m` or raise."""
-    if unknown and default_size_m is None:
-        shown = ", ".join(repr(t) for t in unknown[:10]) + (" ..." if len(unknown) > 10 else "")
-        src = f"types file {types_path}" if types_path is not None else "no --types file"
-        raise SumoInputError(
-            f"FCD file {fcd_path} uses vehicle types without sizes ({src} defines none of "
-            f"{shown}); pass --types with their vTypes or --default-size LENGTH WIDTH."
-        )
-    if default_size_m is not None:
-        length, width = default_size_m
-        if not (np.isfinite(length) and np.isfinite(width) and length > 0 and width > 0):
-            raise SumoInputError(f"--default-size {length} {width}: both must be positive.")
-    out = []
-    for t, v in zip(types, resolved, strict=True):
-        if v is None:
-            assert default_size_m is not None
-            v = dataclasses.replace(
-                default_vtype(t), length_m=default_size_m[0], width_m=default_size_m[1]
-            )
-        out.append(v)
-    return out
 
 
 def import_sumo(

@@ -3,14 +3,17 @@
 Read from any file holding `<vType>` elements (an additional file, a routes file, inside
 `<vTypeDistribution>` too). Attributes a vType leaves out take SUMO's defaults for its vClass
 (SUMO documentation, "Vehicle Type Parameter Defaults"); a type id nobody defines falls back to
-SUMO's default passenger car (5.0 m x 1.8 m).
+SUMO's default passenger car only when the user asks for it (`sized_types`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from sffaudit.importers.xmlstream import SumoInputError, XmlLimits, attr_float, attr_str, iter_xml
 from sffaudit.log.types import ActorKind, VehicleSpec
@@ -159,4 +162,38 @@ def read_vtypes(path: str | Path, limits: XmlLimits | None = None) -> dict[str, 
         if attrs is not None:
             vt = _vtype_from_attrs(attrs, path, "vType")
             out[vt.type_id] = vt
+    return out
+
+
+def sized_types(
+    types: tuple[str, ...],
+    resolved: list[VType | None],
+    unknown: tuple[str, ...],
+    default_size_m: tuple[float, float] | None,
+    fcd_path: Path,
+    types_path: str | Path | None,
+) -> list[VType]:
+    """One VType per actor (`types` (N,) type ids, `resolved` the vType found for each or
+    None; `unknown` the sorted ids found nowhere). Unknown types get `default_size_m`
+    (length, width) [m] on SUMO's passenger defaults, or, without it, raise `SumoInputError`
+    naming them."""
+    if unknown and default_size_m is None:
+        shown = ", ".join(repr(t) for t in unknown[:10]) + (" ..." if len(unknown) > 10 else "")
+        src = f"not in types file {types_path}" if types_path is not None else "no --types"
+        raise SumoInputError(
+            f"FCD file {fcd_path} uses vehicle types without sizes: {shown} ({src}); pass "
+            "--types with their vTypes or --default-size LENGTH WIDTH."
+        )
+    if default_size_m is not None:
+        length, width = default_size_m
+        if not (np.isfinite(length) and np.isfinite(width) and length > 0 and width > 0):
+            raise SumoInputError(f"--default-size {length} {width}: both must be positive.")
+    out = []
+    for t, v in zip(types, resolved, strict=True):
+        if v is None:
+            assert default_size_m is not None
+            v = dataclasses.replace(
+                default_vtype(t), length_m=default_size_m[0], width_m=default_size_m[1]
+            )
+        out.append(v)
     return out

@@ -75,7 +75,7 @@ def test_rounded_removes_float_noise() -> None:
 
 def test_import_sumo_summary_text_and_json(tmp_path: Path) -> None:
     fcd, net = str(SUMO / "fcd.xml.gz"), str(SUMO / "grid.net.xml")
-    args = ["import", "sumo", "--fcd", fcd, "--net", net]
+    args = ["import", "sumo", "--fcd", fcd, "--net", net, "--types", str(SUMO / "vtypes.xml")]
     r = run(*args, "-o", str(tmp_path / "a.mcap"))
     assert r.returncode == 0, r.stderr
     assert "ImportSummary(" not in r.stdout

@@ -33,7 +33,7 @@ BAD_NUMBERS = ("nan", "inf", "-inf", "NaN", "1e999", "", "x")
 
 
 def _read_fcd(path: Path) -> None:
-    drive = load_sumo(path, NET)
+    drive = load_sumo(path, NET, types_path=VTYPES)
     for _ in drive.iter_steps():
         pass
 

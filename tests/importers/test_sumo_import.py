@@ -49,7 +49,10 @@ def test_import_round_trips_through_the_log(tmp_path) -> None:
     others[:, ego_col] = False
     assert not np.any(run.states.flags[others] & ActorFlag.EGO)
     assert (run.events["kind"] == EventKind.COLLISION.value).sum() == 6
-    assert np.all(run.lights == LightState.OFF)
+    # signal states from the net's programs: every group shows green and red at some step
+    assert run.lights.shape == (1400, 108)
+    assert np.all(np.any(run.lights == LightState.GREEN, axis=0))
+    assert np.all(np.any(run.lights == LightState.RED, axis=0))
     specs = run.meta.vehicle_specs
     assert specs[str(int(ActorKind.SEDAN))]["max_brake_mps2"] == 8.0  # aggr_car emergencyDecel
     assert specs[str(int(ActorKind.SEDAN))]["wheelbase_m"] == pytest.approx(0.6 * 4.6)
@@ -147,18 +150,27 @@ def test_net_structure(drive) -> None:
     assert rm.left[idx["A0A1_0"]] == idx["A0A1_1"] and rm.right[idx["A0A1_1"]] == idx["A0A1_0"]
     assert idx[":A1_11_0"] in rm.successors(idx["A0A1_0"]).tolist()  # via the connector
     assert idx["A1A2_0"] in rm.successors(idx[":A1_11_0"]).tolist()
-    # 9 signalised crossroads x 8 incoming lanes, each lane's links one group
-    assert rm.stop_lane.size == 72 and rm.signal_junction.size == 72
+    # 9 signalised crossroads x 4 approaches: the right lane's links (right, straight: both
+    # G) one group, the left lane's straight (G) and left/turnaround (g) links two more
+    assert rm.stop_lane.size == 108 and rm.signal_junction.size == 108
     np.testing.assert_allclose(rm.stop_s, rm.lane_length_m[rm.stop_lane])
     centre = rm.junction_center[rm.junction[idx[":A1_11_0"]]]
     np.testing.assert_allclose(centre, [100.0, 220.0])
 
 
-def test_defaults_without_vtypes() -> None:
-    d = load_sumo(FCD, NET)
+def test_types_without_sizes_are_an_error_unless_a_default_size_is_given() -> None:
+    with pytest.raises(SumoInputError) as err:
+        load_sumo(FCD, NET)
+    msg = str(err.value)
+    assert "\n" not in msg and str(FCD) in msg and "--default-size" in msg
+    assert all(f"'{t}'" in msg for t in ("aggr_car", "aggr_truck", "fire"))
+    d = load_sumo(FCD, NET, default_size_m=(4.5, 1.7))
     assert set(d.unknown_types) == {"aggr_car", "aggr_truck", "fire"}
-    assert np.all(d.length_m == 5.0) and np.all(d.width_m == 1.8)
+    assert np.all(d.length_m == 4.5) and np.all(d.width_m == 1.7)
+    assert d.scenario["types_without_size"] == ["aggr_car", "aggr_truck", "fire"]
     assert d.ego_id == -1 and d.meta().policy == "none" and d.meta().ego_id == -1
+    with pytest.raises(SumoInputError, match="positive"):
+        load_sumo(FCD, NET, default_size_m=(0.0, 1.7))
 
 
 def test_kinds_from_vtypes(drive) -> None:
@@ -174,7 +186,7 @@ def test_user_errors(tmp_path) -> None:
     with pytest.raises(SumoInputError, match="does not exist"):
         load_sumo(tmp_path / "nope.xml", NET)
     with pytest.raises(ConfigError, match="--ego"):
-        load_sumo(FCD, NET, ego_id="no-such-car")
+        load_sumo(FCD, NET, types_path=VTYPES, ego_id="no-such-car")
     out = tmp_path / "x.mcap"
     out.write_bytes(b"keep")
     with pytest.raises(OutputExistsError):
@@ -191,5 +203,5 @@ def test_failed_import_leaves_no_output(tmp_path) -> None:
     bad.write_text(damaged)
     out = tmp_path / "out.mcap"
     with pytest.raises(SumoInputError, match="not a finite number"):
-        import_sumo(bad, NET, out)
+        import_sumo(bad, NET, out, types_path=VTYPES)
     assert not out.exists() and not (tmp_path / "out.mcap.partial").exists()

@@ -46,7 +46,11 @@ def _import_then_read(fcd: bytes, net: bytes, collisions: bytes) -> str:
         t0 = time.perf_counter()
         try:
             import_sumo(
-                d / "fcd.xml", d / "grid.net.xml", out, collisions_path=d / "collisions.xml"
+                d / "fcd.xml",
+                d / "grid.net.xml",
+                out,
+                collisions_path=d / "collisions.xml",
+                default_size_m=(5.0, 1.8),
             )
         except InputFileError as exc:
             msg = str(exc)
