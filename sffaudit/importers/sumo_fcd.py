@@ -2,8 +2,8 @@
 streamed pass that yields one step of converted states at a time.
 
 SUMO puts `x, y` at the centre of the FRONT bumper and gives `angle` in navigational degrees
-(0 = north, clockwise); our states are box centres with yaw counter-clockwise from +x:
-centre = front - (L/2) (sin a, cos a), yaw = pi/2 - a (a in radians, wrapped to (-pi, pi]).
+(0 = north, clockwise); `sumo_body` turns them into our box centres and yaws (counter-clockwise
+from +x) along the driven path.
 """
 
 from __future__ import annotations
@@ -59,19 +59,6 @@ class FcdStep:
     speed_mps: np.ndarray
     accel_mps2: np.ndarray
     lanes: list[str]
-
-
-def front_to_centre(
-    x_front_m: np.ndarray, y_front_m: np.ndarray, angle_deg: np.ndarray, length_m: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Box centre x, y [m] and yaw [rad] from SUMO's front bumper and navigational angle. (M,)."""
-    a = np.radians(angle_deg)
-    half = 0.5 * length_m
-    x = x_front_m - half * np.sin(a)
-    y = y_front_m - half * np.cos(a)
-    yaw = np.pi / 2 - a
-    yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
-    return x, y, yaw
 
 
 def scan_fcd(

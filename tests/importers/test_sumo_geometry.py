@@ -1,5 +1,5 @@
-"""Front bumper + navigational angle -> box centre + yaw, and the audit's box overlap test
-against shapely on rebuilt boxes."""
+"""Front bumper + navigational angle -> box centre + yaw (of a just-inserted vehicle), and the
+audit's box overlap test against shapely on rebuilt boxes."""
 
 from __future__ import annotations
 
@@ -9,8 +9,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sffaudit.audit.geometry import box_overlap_sat
-from sffaudit.importers.sumo_fcd import front_to_centre
+from sffaudit.importers.sumo_body import PathBodies
 from sffaudit.log.types import ActorStates
+
+
+def front_to_centre(
+    fx: np.ndarray, fy: np.ndarray, angle: np.ndarray, length: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes of vehicles seen for the first time (no path yet: straight back along the angle)."""
+    ids = np.arange(fx.shape[0])
+    x, y, yaw, body = PathBodies(length, 0.05).place(0, ids, fx, fy, angle, 0 * fx, length)
+    np.testing.assert_allclose(body, length)
+    return x, y, yaw
 
 
 def test_front_to_centre_cardinal_directions() -> None:
