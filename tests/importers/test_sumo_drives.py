@@ -30,7 +30,7 @@ from sumo_oracle import (
 from sffaudit.audit.geometry import contact_onsets, detect_contacts
 from sffaudit.audit.result import AuditConfig, AuditResult
 from sffaudit.audit.run import audit_file
-from sffaudit.importers import import_sumo
+from sffaudit.importers import import_sumo, load_sumo
 from sffaudit.log.reader import RunLog, read
 from sffaudit.log.types import LightState
 
@@ -51,19 +51,19 @@ class Drive:
     entries: list[Entry]
 
 
-def _folders(tmp: Path) -> list[tuple[Path, bool]]:
+def _folders(tmp: Path) -> list[Path]:
     given = os.environ.get("SUMO_DRIVE_DIRS")
     if given:
-        return [(Path(p), True) for p in given.split(":") if p]
+        return [Path(p) for p in given.split(":") if p]
     folder = tmp / "seed1"
     make(folder, DriveSpec.drawn(1, end_s=150.0))
-    return [(folder, True)]
+    return [folder]
 
 
 @pytest.fixture(scope="module")
 def drives(tmp_path_factory) -> list[Drive]:
     out = []
-    for folder, _static in _folders(tmp_path_factory.mktemp("sumo_drives")):
+    for folder in _folders(tmp_path_factory.mktemp("sumo_drives")):
         net = folder / "grid.net.xml"
         kinds = {t.get("type") for t in ET.parse(net).getroot().iter("tlLogic")}
         static = kinds <= {"static"}
@@ -197,19 +197,13 @@ def test_signal_states_are_sumos(drives) -> None:
     for d in drives:
         if not d.static:
             continue
-        net = d.folder / "grid.net.xml"
-        recorded = d.folder / "tls.xml"
-        other = d.folder / "drive_tls.mcap"
-        import_sumo(
+        from_tls = load_sumo(
             d.folder / "fcd.xml.gz",
-            net,
-            other,
+            d.folder / "grid.net.xml",
             types_path=d.folder / "vtypes.xml",
-            tls_path=recorded,
-            force=True,
-        )
-        from_tls = read(other)
-        assert np.array_equal(from_tls.lights, d.log.lights)
+            tls_path=d.folder / "tls.xml",
+        ).light_table()
+        assert np.array_equal(from_tls, d.log.lights)
         assert np.any(d.log.lights == LightState.RED) and np.any(d.log.lights == LightState.GREEN)
 
 
