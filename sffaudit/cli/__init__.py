@@ -51,7 +51,7 @@ def record(
     ] = "procedure",
     predictor: Annotated[
         Path | None,
-        typer.Option(help="sff policy: predictor checkpoint (.pt) [default: the shipped one]."),
+        typer.Option(help="sff policy: predictor checkpoint (.pt) \\[default: the shipped one]."),
     ] = None,
 ) -> None:
     """Simulate one run and record it to MCAP."""

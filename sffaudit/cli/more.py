@@ -64,7 +64,7 @@ def bench_table(
     ),
     workers: Annotated[int, typer.Option(help="Local processes (0 = all cores).")] = 0,
     backend: Annotated[
-        Backend, typer.Option(help="Where runs execute (ray: pip install 'sffaudit[ray]').")
+        Backend, typer.Option(help="Where runs execute (ray: pip install 'sffaudit\\[ray]').")
     ] = "local",
     address: Annotated[str | None, typer.Option(help="Ray cluster address.")] = None,
     out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path(

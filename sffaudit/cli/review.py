@@ -78,7 +78,7 @@ def audit_with_progress(
 def audit(
     file: Annotated[Path, typer.Argument(help="An MCAP recording.")],
     out: Annotated[
-        Path | None, typer.Option("-o", "--out", help="Report folder [default: reports/NAME].")
+        Path | None, typer.Option("-o", "--out", help="Report folder \\[default: reports/NAME].")
     ] = None,
     fmt: Annotated[
         Format, typer.Option("--format", help="text: one line; json: the summary on stdout.")
@@ -88,7 +88,7 @@ def audit(
     ] = "procedure",
     predictor: Annotated[
         Path | None,
-        typer.Option(help="Predictor checkpoint (.pt) [default: the shipped one]."),
+        typer.Option(help="Predictor checkpoint (.pt) \\[default: the shipped one]."),
     ] = None,
     rrd: Annotated[bool, typer.Option(help="Write run.rrd for rerun.")] = True,
     integration: Annotated[
