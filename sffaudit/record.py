@@ -85,6 +85,7 @@ def record_run(
     policy_params: Mapping[str, Any] | None = None,
     progress: ProgressFn | None = None,
     notice: Callable[[str], None] | None = None,
+    start_time_ns: int | None = None,
 ) -> RecordSummary:
     """Simulate `steps` steps (or until the ego collides) and write the MCAP log to `out_path`.
 
@@ -93,6 +94,10 @@ def record_run(
     not `force`, `ConfigError` for an unknown policy or aggression level. `notice`, when given, is
     called with `COMPILE_NOTICE` once the arguments are checked, before the world is built: the
     caller passes it on a first run (numba's cache empty, `sffaudit.progress.kernels_cold`).
+    `start_time_ns` [ns since the epoch] is the MCAP log time of t = 0 (`recording_origin_ns`:
+    default the environment's SOURCE_DATE_EPOCH, else the wall clock at the start); the same
+    seed and start time give a byte-identical file. `viz` adds the Foxglove channels
+    (`sffaudit.viz.foxglove_scene`: boxes, labels, claimed sets, the ego's potential).
     """
     from simulator.world import World
 
@@ -133,9 +138,12 @@ def record_run(
     k = 0
     with (
         deferred_sigint() as stop,
-        RunWriter(out_path, meta, world.road_map, force=force, viz=viz) as writer,
+        RunWriter(
+            out_path, meta, world.road_map, force=force, viz=viz,
+            log_time_origin_ns=recording_origin_ns(start_time_ns),
+        ) as writer,
     ):
-        scene = _scene_writer(writer, world.road_map) if viz else None
+        scene = _scene_writer(writer, world.road_map, meta) if viz else None
         for k in range(steps):
             if stop.requested:
                 # Ctrl-C: raised here, between steps, so the writer closes the file as
@@ -181,15 +189,38 @@ def record_run(
     )
 
 
-def _scene_writer(writer: RunWriter, road_map: Any) -> Callable[[int, float, Any], None]:
-    """A callable writing the Foxglove scene channels each step."""
+def recording_origin_ns(start_time_ns: int | None = None) -> int:
+    """MCAP log time of t = 0 [ns since the Unix epoch]: `start_time_ns` if given, else
+    SOURCE_DATE_EPOCH [s] from the environment (reproducible recordings), else the wall clock
+    now, whole milliseconds. `ConfigError` for a negative or non-integer value."""
+    import os
+
+    if start_time_ns is None:
+        env = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+        if env:
+            try:
+                start_time_ns = int(env) * 1_000_000_000
+            except ValueError:
+                raise ConfigError(f"SOURCE_DATE_EPOCH is {env!r}; give whole seconds.") from None
+        else:
+            start_time_ns = time.time_ns() // 1_000_000 * 1_000_000
+    if start_time_ns < 0:
+        raise ConfigError(f"the start time {start_time_ns} ns is before 1970.")
+    return int(start_time_ns)
+
+
+def _scene_writer(
+    writer: RunWriter, road_map: Any, meta: RunMeta
+) -> Callable[[int, float, Any], None]:
+    """A callable writing the Foxglove channels each step (claimed sets and the ego's potential
+    with the audit's SFF parameters and the run's vehicle specs)."""
     from sffaudit.viz.foxglove_scene import SceneBuilder
 
-    builder = SceneBuilder(road_map)
+    builder = SceneBuilder(road_map, specs=meta.specs, origin_ns=writer.log_time_origin_ns)
 
     def write(step: int, t_s: float, states: Any) -> None:
-        for topic, message in builder.messages(step, t_s, states):
-            writer.write_message(topic, message, int(round(t_s * 1e9)))
+        for topic, message_class, data in builder.messages(step, t_s, states):
+            writer.write_encoded(topic, message_class, data, int(round(t_s * 1e9)))
 
     return write
 

@@ -113,6 +113,9 @@ class RunWriter:
     Foxglove channels: `write_message` on `/viz/...` and `/tf` is a no-op unless `viz=True`, so
     callers can check `writer.viz` to skip building scene messages. `chunk_size` [bytes] is the
     uncompressed size at which a chunk is compressed and written (what a hard kill can lose).
+    `log_time_origin_ns` [ns since the Unix epoch] is added to every MCAP log/publish time (the
+    recording's wall-clock start, so viewers show real time); payload times (`t_s`) stay run
+    time from 0, and the origin is kept as the `run` metadata's `log_time_origin_ns` entry.
     Use as a context manager: an exception or Ctrl-C inside `with` closes the file with
     `interrupted=True` and re-raises. Inside `with`, a first Ctrl-C is deferred
     (`sffaudit.interrupt`) and raised as `KeyboardInterrupt` at the start of the next write, so a
@@ -128,8 +131,12 @@ class RunWriter:
         force: bool = False,
         viz: bool = False,
         chunk_size: int = 1 << 20,
+        log_time_origin_ns: int = 0,
     ) -> None:
         self.path = Path(path)
+        self.log_time_origin_ns = int(log_time_origin_ns)
+        if self.log_time_origin_ns < 0:
+            raise ConfigError(f"log_time_origin_ns is {log_time_origin_ns}; give a time >= 0.")
         self.viz = bool(viz)
         self.steps_written = 0
         self._closed = False
@@ -153,10 +160,13 @@ class RunWriter:
         self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression="zstd")
         self._mcap.start(profile=MCAP_PROFILE, library=MCAP_LIBRARY)
-        self._mcap.add_metadata(RUN_METADATA, {"json": meta_json})
+        self._mcap.add_metadata(
+            RUN_METADATA,
+            {"json": meta_json, "log_time_origin_ns": str(self.log_time_origin_ns)},
+        )
         self._mcap.add_attachment(
-            create_time=0,
-            log_time=0,
+            create_time=self.log_time_origin_ns,
+            log_time=self.log_time_origin_ns,
             name=TOWN_ATTACHMENT,
             media_type="application/json",
             data=town_json.encode("utf-8"),
@@ -192,8 +202,10 @@ class RunWriter:
         return channel_id
 
     def _add(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
-        """One message; publish time = log time, sequence = per-channel count (mod 2^32)."""
+        """One message at run time `log_time_ns` (the origin is added here); publish time = log
+        time, sequence = per-channel count (mod 2^32)."""
         seq = self._counts[channel_id]
+        log_time_ns += self.log_time_origin_ns
         self._mcap.add_message(channel_id, log_time_ns, data, log_time_ns, seq & 0xFFFFFFFF)
         self._counts[channel_id] = seq + 1
 
@@ -240,16 +252,24 @@ class RunWriter:
         self.steps_written += 1
 
     def write_message(self, topic: str, message: ProtoMessage, log_time_ns: int) -> None:
-        """Write any protobuf message on `topic` (e.g. `foxglove.SceneUpdate` on `/viz/scene`).
+        """Write any protobuf message on `topic` (e.g. `foxglove.SceneUpdate` on `/viz/scene`)
+        at run time `log_time_ns` [ns from t = 0; the writer adds `log_time_origin_ns`].
 
         Registers its schema and channel on first use. Viz topics (`/viz/...`, `/tf`) are
         skipped unless the writer was opened with `viz=True`.
         """
+        self.write_encoded(
+            topic, type(message), message.SerializeToString(deterministic=True), log_time_ns
+        )
+
+    def write_encoded(
+        self, topic: str, message_class: Any, data: bytes, log_time_ns: int
+    ) -> None:
+        """`write_message` for a message already serialized (`data`, of `message_class`)."""
         self._check_open()
         if not self.viz and (topic.startswith("/viz/") or topic == TF_TOPIC):
             return
-        channel_id = self._channel(topic, type(message))
-        self._add(channel_id, int(log_time_ns), message.SerializeToString(deterministic=True))
+        self._add(self._channel(topic, message_class), int(log_time_ns), bytes(data))
 
     def _check_open(self) -> None:
         if self._closed:

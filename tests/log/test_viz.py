@@ -1,108 +1,218 @@
-"""The Foxglove scene channels: written through RunWriter(viz=True), readable by the plain mcap
-reader with the protobuf decoder, and ignored by sffaudit's own reader."""
+"""The Foxglove channels: written by the recorder with viz on, readable by the official mcap
+reader with the mcap_protobuf decoder, carrying boxes, labels, claimed-set outlines and the ego's
+potential, stamped at the recording's real start time, and ignored by sffaudit's own reader."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+import pytest
 from conftest import DT_S, SyntheticRun, make_meta, make_road_map
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from sffaudit.log import RunWriter, info, read
+from sffaudit.sff.claims import claimed_sets
+from sffaudit.viz.claim_footprints import brake_lut, claim_footprints
 from sffaudit.viz.foxglove_scene import (
+    CLAIMS_TOPIC,
+    EGO_RHO_TOPIC,
+    EGO_SPEED_TOPIC,
     LANES_ENTITY,
     SceneBuilder,
     SceneStyle,
+    actor_labels,
     scene_update,
     vehicle_entity_id,
-    write_scene_step,
 )
 
+START_NS = 1_767_000_000_123_000_000  # an arbitrary wall-clock start (late 2025)
+STEPS = 60
 
-def _write(path: Path, run: SyntheticRun, viz: bool, steps: int = 40) -> Path:
-    road = make_road_map()
-    with RunWriter(path, make_meta(), road, viz=viz) as w:
-        prev: set[int] = set()
-        for k in range(steps):
-            s = run.states[k]
-            now = set(s.id.tolist())
-            w.write_step(k, k * DT_S, s, run.lights[k])
-            write_scene_step(w, k * DT_S, s, road, ego_id=0, despawned_ids=sorted(prev - now))
-            prev = now
+
+@pytest.fixture(scope="module")
+def viz_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real town recording with the viz channels, started at START_NS."""
+    from sffaudit.record import record_run
+
+    path = tmp_path_factory.mktemp("viz") / "viz.mcap"
+    record_run(path, aggression="high", seed=3, steps=STEPS, n_npcs=30, viz=True,
+               start_time_ns=START_NS)
     return path
 
 
-def test_viz_channels_decode(tmp_path: Path, small_run: SyntheticRun) -> None:
-    path = _write(tmp_path / "viz.mcap", small_run, viz=True, steps=120)
+def _decoded(path: Path, topics: list[str]) -> dict[str, list[tuple[int, object]]]:
+    out: dict[str, list[tuple[int, object]]] = {t: [] for t in topics}
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        schemas = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
-        assert schemas["/viz/scene"] == "foxglove.SceneUpdate"
-        assert schemas["/tf"] == "foxglove.FrameTransform"
-        scenes, tfs = [], []
-        for _, channel, message, decoded in reader.iter_decoded_messages(
-            topics=["/viz/scene", "/tf"]
-        ):
-            (scenes if channel.topic == "/viz/scene" else tfs).append((message.log_time, decoded))
-    assert len(scenes) == len(tfs) == 120
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+            out[channel.topic].append((message.log_time, decoded))
+    return out
+
+
+def test_channels_and_schemas(viz_log: Path) -> None:
+    with viz_log.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    schemas = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+    assert schemas["/viz/scene"] == schemas[CLAIMS_TOPIC] == "foxglove.SceneUpdate"
+    assert schemas["/tf"] == "foxglove.FrameTransform"
+    assert schemas[EGO_RHO_TOPIC] == schemas[EGO_SPEED_TOPIC] == "google.protobuf.DoubleValue"
+    # log time starts at the recording's start, the payloads keep t = 0
+    assert summary.statistics.message_start_time == START_NS
+    log = read(viz_log)
+    assert log.complete and log.recovered_steps == STEPS
+    assert float(log.states.t_s[0]) == 0.0
+    assert info(viz_log)["channels"]["/viz/scene"]["messages"] == STEPS
+
+
+def test_scene_boxes_and_labels(viz_log: Path) -> None:
+    log = read(viz_log)
+    got = _decoded(viz_log, ["/viz/scene", "/tf"])
+    scenes, tfs = got["/viz/scene"], got["/tf"]
+    assert len(scenes) == len(tfs) == STEPS
     first = scenes[0][1]
-    ids = [e.id for e in first.entities]
-    assert ids[0] == LANES_ENTITY and len(first.entities[0].lines) == make_road_map().n_lanes
+    assert first.entities[0].id == LANES_ENTITY
+    assert len(first.entities[0].lines) == log.road_map.n_lanes
     assert all(LANES_ENTITY not in [e.id for e in s.entities] for _, s in scenes[1:])
+    ego = int(log.meta.ego_id)
     for k, (t_ns, scene) in enumerate(scenes):
-        assert t_ns == round(k * DT_S * 1e9)
-        vehicles = [e for e in scene.entities if e.id != LANES_ENTITY]
-        st = small_run.states[k]
-        assert sorted(e.id for e in vehicles) == sorted(vehicle_entity_id(a) for a in st.id)
-        assert all(e.lifetime.nanos > 0 and len(e.cubes) == 1 for e in vehicles)
-    # despawned vehicles get a deletion as well as their lifetime
-    deleted = [d.id for _, s in scenes for d in s.deletions]
-    assert deleted, "the fixture despawns actors"
-    # ego coloured apart, and the tf follows the ego
-    ego = next(e for e in scenes[5][1].entities if e.id == vehicle_entity_id(0))
-    other = next(e for e in scenes[5][1].entities if e.id not in (LANES_ENTITY, ego.id))
-    assert ego.cubes[0].color != other.cubes[0].color
-    st = small_run.states[5]
-    tf = tfs[5][1]
-    assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "ego")
-    assert tf.translation.x == st.x[st.index_of(0)]
-    # sffaudit's reader ignores the extra channels; info lists them
-    log = read(path)
-    assert log.complete and log.recovered_steps == 120
-    assert info(path)["channels"]["/viz/scene"]["messages"] == 120
+        assert t_ns == START_NS + round(k * log.meta.dt_s * 1e9)
+        st = log.states.at(k)
+        vehicles = {e.id: e for e in scene.entities if e.id != LANES_ENTITY}
+        assert sorted(vehicles) == sorted(vehicle_entity_id(a) for a in st.id)
+        stamp = scene.entities[-1].timestamp
+        assert stamp.seconds * 10**9 + stamp.nanos == t_ns
+        for row in (0, st.n - 1, st.index_of(ego)):
+            e = vehicles[vehicle_entity_id(int(st.id[row]))]
+            assert e.lifetime.nanos > 0 and len(e.cubes) == 1 and len(e.texts) == 1
+            assert e.cubes[0].pose.position.x == pytest.approx(float(st.x[row]))
+            assert e.cubes[0].size.x == pytest.approx(float(st.length[row]))
+            text = e.texts[0].text
+            assert text.split()[0 if row != st.index_of(ego) else 1] == str(int(st.id[row]))
+            assert f"{float(st.speed[row]):.1f} m/s" in text
+    ego_text = next(e for e in scenes[5][1].entities if e.id == vehicle_entity_id(ego)).texts[0]
+    assert ego_text.text.startswith("ego ") and "rho" in ego_text.text
+    assert (tfs[5][1].parent_frame_id, tfs[5][1].child_frame_id) == ("map", "ego")
+
+
+def test_claims_are_the_audit_procedure_footprints(viz_log: Path) -> None:
+    """The claim outlines are rectangles whose centres lie on the audit's claimed sets
+    (`sff.claimed_sets`, an independent path: the absolute slice grid)."""
+    log = read(viz_log)
+    claims = _decoded(viz_log, [CLAIMS_TOPIC])[CLAIMS_TOPIC]
+    assert len(claims) == STEPS
+    k = 20
+    upd = claims[k][1]
+    st = log.states.at(k)
+    ego = int(log.meta.ego_id)
+    ids = [e.id for e in upd.entities]
+    e = st.index_of(ego)
+    near = np.hypot(st.x - st.x[e], st.y - st.y[e]) <= SceneStyle().claims_radius_m
+    assert sorted(ids) == sorted(f"claim/{a}" for a in st.id[near])
+    entity = upd.entities[ids.index(f"claim/{ego}")]
+    line = entity.lines[0]
+    pts = np.array([[p.x, p.y] for p in line.points])
+    assert pts.shape[0] % 8 == 0 and pts.shape[0] >= 8
+    boxes = pts.reshape(-1, 8, 2)[:, ::2]  # (B, 4, 2) corners
+    # closed rectangles: segment j of a box runs from corner j to corner j + 1 (mod 4)
+    assert np.allclose(pts.reshape(-1, 8, 2)[:, 1::2], np.roll(boxes, -1, axis=1))
+    from sffaudit.audit.result import AuditConfig
+    from sffaudit.audit.run import sff_config_for
+
+    config = sff_config_for(AuditConfig())
+    lut = brake_lut(log.meta.specs)
+    row = st.index_of(ego)
+    ref = claimed_sets(
+        st.take([row]), log.road_map, config, brake_mps2=lut[st.kind[[row]].astype(int)],
+        wheelbase_m=np.ones(1), t0_s=float(log.states.t_s[k]),
+    )
+    # the first box is the claim at t0 (the current box grown by the margin); the last one sits
+    # where the claim ends (at rest); both match the reference's first and last own slices
+    centre = boxes.mean(axis=1)
+    assert np.allclose(centre[0], [ref.rows.x[0], ref.rows.y[0]], atol=1e-9)
+    last = ref.own_slices(0) - 1
+    assert np.linalg.norm(centre[-1] - ref.center[0, last]) < 0.5 + 1e-6
+    half = np.linalg.norm(boxes[0, 0] - boxes[0, 1]) / 2
+    assert half == pytest.approx(float(ref.half_len[0]))
+
+
+def test_ego_potential_channel_matches_the_grid_audit(viz_log: Path) -> None:
+    """The plotted potential is the audit's (integration grid) ego max rho, step by step."""
+    from sffaudit.audit import AuditConfig, audit
+
+    log = read(viz_log)
+    got = _decoded(viz_log, [EGO_RHO_TOPIC, EGO_SPEED_TOPIC])
+    rho = np.array([m.value for _, m in got[EGO_RHO_TOPIC]])
+    speed = np.array([m.value for _, m in got[EGO_SPEED_TOPIC]])
+    result = audit(log, AuditConfig(sff_integration="grid", rss=False))
+    steps = result.steps
+    assert np.allclose(speed, steps["ego_speed_mps"].to_numpy())
+    ref = np.nan_to_num(steps["ego_max_rho"].to_numpy(dtype=float))
+    assert rho.shape == ref.shape
+    assert np.allclose(rho, ref, rtol=1e-9, atol=1e-12), np.abs(rho - ref).max()
+
+
+def test_scene_wire_bytes_parse_to_protobufs_own_message(small_run: SyntheticRun) -> None:
+    """The numpy-built bytes decode to exactly the message protobuf's objects would make."""
+    st = small_run.states[30]
+    style = SceneStyle(lifetime_s=0.5)
+    upd = SceneUpdate.FromString(scene_update(1.5, st, despawned_ids=[99], style=style))
+    labels = actor_labels(st)
+    assert [e.id for e in upd.entities] == [vehicle_entity_id(a) for a in st.id]
+    assert [d.id for d in upd.deletions] == [vehicle_entity_id(99)]
+    for row, e in enumerate(upd.entities):
+        assert e.lifetime.nanos == 500_000_000 and e.frame_id == "map"
+        assert (e.timestamp.seconds, e.timestamp.nanos) == (1, 500_000_000)
+        yaw = float(st.yaw[row])
+        rgba = style.ego_rgba if st.is_ego[row] else style.npc_rgba
+        cube = CubePrimitive(
+            pose=Pose(
+                position=Vector3(x=float(st.x[row]), y=float(st.y[row]), z=style.height_m / 2),
+                orientation=Quaternion(z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2))),
+            ),
+            size=Vector3(x=float(st.length[row]), y=float(st.width[row]), z=style.height_m),
+            color=Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
+        )
+        text = TextPrimitive(
+            pose=Pose(position=Vector3(x=float(st.x[row]), y=float(st.y[row]),
+                                       z=style.height_m + 0.6), orientation=Quaternion(w=1.0)),
+            billboard=True, font_size=style.label_size_px, scale_invariant=True,
+            color=Color(r=1.0, g=1.0, b=1.0, a=1.0), text=labels[row],
+        )
+        assert e.cubes[0] == cube
+        assert e.texts[0] == text
+
+
+def test_footprints_vectorised_match_per_actor(small_run: SyntheticRun) -> None:
+    """claim_footprints over all actors equals the same call actor by actor."""
+    from sffaudit.sff import SffConfig
+
+    st = small_run.states[40]
+    road, cfg, lut = make_road_map(), SffConfig(), np.full(5, 6.0)
+    allf = claim_footprints(st, road, cfg, brake_by_kind=lut, t0_s=2.0)
+    assert allf.count.min() >= 1 and allf.corners.shape[0] == st.n
+    for i in range(st.n):
+        one = claim_footprints(st.take([i]), road, cfg, brake_by_kind=lut, t0_s=2.0)
+        c = int(one.count[0])
+        assert c == int(allf.count[i])
+        assert np.allclose(one.corners[0, :c], allf.corners[i, :c])
 
 
 def test_viz_off_writes_no_scene(tmp_path: Path, small_run: SyntheticRun) -> None:
-    path = _write(tmp_path / "plain.mcap", small_run, viz=False, steps=5)
-    assert "/viz/scene" not in info(path)["channels"]
-
-
-def test_scene_update_is_plain_function(small_run: SyntheticRun) -> None:
-    st = small_run.states[30]
-    upd = scene_update(1.5, st, style=SceneStyle(lifetime_s=0.5))
-    assert len(upd.entities) == st.n
-    assert upd.entities[0].lifetime.nanos == 500_000_000
-    assert upd.entities[0].timestamp.seconds == 1 and upd.entities[0].timestamp.nanos == 500_000_000
-
-
-def test_scene_builder_matches_recorder_use(tmp_path: Path, small_run: SyntheticRun) -> None:
-    """The way record.py drives it: builder.messages(...) -> writer.write_message(...)."""
     road = make_road_map()
     builder = SceneBuilder(road)
-    path = tmp_path / "builder.mcap"
-    with RunWriter(path, make_meta(), road, viz=True) as w:
-        for k in range(120):
-            t_s = k * DT_S
-            w.write_step(k, t_s, small_run.states[k])
-            for topic, message in builder.messages(k, t_s, small_run.states[k]):
-                w.write_message(topic, message, round(t_s * 1e9))
-    channels = info(path)["channels"]
-    assert channels["/viz/scene"] == {"schema": "foxglove.SceneUpdate", "messages": 120}
-    assert channels["/tf"] == {"schema": "foxglove.FrameTransform", "messages": 120}
-    with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        scenes = [d for *_, d in reader.iter_decoded_messages(topics=["/viz/scene"])]
-    assert scenes[0].entities[0].id == LANES_ENTITY
-    assert sum(len(s.deletions) for s in scenes) > 0
+    path = tmp_path / "plain.mcap"
+    with RunWriter(path, make_meta(), road, viz=False) as w:
+        for k in range(5):
+            w.write_step(k, k * DT_S, small_run.states[k])
+            for topic, cls, data in builder.messages(k, k * DT_S, small_run.states[k]):
+                w.write_encoded(topic, cls, data, round(k * DT_S * 1e9))
+    assert "/viz/scene" not in info(path)["channels"]
