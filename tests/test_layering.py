@@ -33,7 +33,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "predictor": frozenset({"log", "sff"}),
     "policies": frozenset({"log", "sff", "rss", "predictor", "simulator"}),
     "audit": frozenset({"log", "sff", "rss", "metrics", "predictor"}),
-    "viz": frozenset({"log", "audit"}),
+    "viz": frozenset({"log", "sff", "audit"}),
     "report": frozenset({"log", "sff", "metrics", "audit", "viz"}),
     "record": frozenset({"log", "simulator", "policies", "viz"}),
     "bench": frozenset(

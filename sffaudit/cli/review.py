@@ -118,13 +118,23 @@ def audit(
 
 
 @app.command()
-def view(file: Annotated[Path, typer.Argument(help="A .rrd file (or a report folder).")]) -> None:
-    """Open a rerun recording in the rerun viewer, or say how."""
+def view(
+    file: Annotated[Path, typer.Argument(help="A .rrd file (or a report folder).")],
+    spawn: Annotated[
+        bool,
+        typer.Option(help="Start the rerun viewer; --no-spawn only prints how to open the file."),
+    ] = True,
+) -> None:
+    """Open a rerun recording (with the blueprint it carries) in the rerun viewer, or say how.
+
+    The viewer is started only with --spawn on a terminal and when the `rerun` binary (shipped
+    with rerun-sdk) is found; otherwise the command prints the path and how to open it."""
     path = file / "run.rrd" if file.is_dir() else file
     if not path.exists():
         raise SffauditError(f"{path} does not exist; run `sffaudit audit LOG -o DIR` first.")
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not sys.stdout.isatty() or not Path(exe).exists():
+    if not spawn or not sys.stdout.isatty() or not Path(exe).exists():
+        typer.echo(path)
         typer.echo(f"open it with: rerun {path}   (or `rerun --serve-web {path}` for a browser)")
         return
     subprocess.run([exe, str(path)], check=False)

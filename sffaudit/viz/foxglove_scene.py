@@ -15,9 +15,9 @@ Channels (all in frame `map`, written through `RunWriter.write_message`, so only
 
 Every actor entity has a short `lifetime`, and a despawned actor also gets a deletion. Message
 timestamps are `origin_ns` + t [ns]: the recording's wall-clock start plus the run's own time.
-The ego's potential is the SFF core's single-step kernel (`sff.ego_rho_for_accels`, the slice
-grid, the ego holding its logged acceleration through its reaction time): the same potential the
-audit's `--integration grid` gives for the ego's pairs; the audit's default is continuous time.
+The ego's potential is the audit's own (`sff.audit_pairs` on the step: continuous time, the
+audit's default SFF parameters and the run's vehicle specs), so it equals the audit's
+`ego_max_rho`; claims and potential need `specs` (the recorder passes the run's).
 """
 
 from __future__ import annotations
@@ -295,33 +295,48 @@ class SceneBuilder:
             self.lanes = build_lane_table(
                 road_map, self.config.lane_step_m, self.config.path_lanes
             )
+            from sffaudit.audit.sff_replay import spec_tables
 
-    def ego_potential(self, t_s: float, states: ActorStates, ego_row: int) -> tuple[float, int]:
-        """The ego's largest rho with any actor [m^2 s] and that actor's id (-1 if rho = 0)."""
-        from sffaudit.sff import ego_rho_for_accels
+            kinds = np.array([int(k) for k in ActorKind])
+            self._brake_table, self._wheel_table = spec_tables(specs, kinds)
 
-        rho = ego_rho_for_accels(
-            states, self.lanes, self.config, ego_row=ego_row,
-            accels_mps2=states.accel[ego_row : ego_row + 1],
-            brake_mps2=self.brake_by_kind[states.kind.astype(np.int64)], t0_s=t_s,
-        )[0]
-        j = int(np.argmax(rho)) if rho.size else -1
-        if j < 0 or rho[j] <= 0:
+    def ego_potential(
+        self, step: int, t_s: float, states: ActorStates, ego_row: int
+    ) -> tuple[float, int]:
+        """The ego's largest rho with any actor [m^2 s] at this step and that actor's id (-1 if
+        rho = 0): `sff.audit_pairs` on this one step, exactly the audit's `ego_max_rho` and
+        `ego_rho_actor`."""
+        from sffaudit.log.types import StateSeries
+        from sffaudit.sff import audit_pairs
+
+        one = StateSeries(
+            steps=np.array([int(step)]), t_s=np.array([float(t_s)]), ids=states.id,
+            valid=np.ones((1, states.n), dtype=bool),
+            **{f: getattr(states, f)[None, :] for f in ActorStates.field_names() if f != "id"},
+        )
+        res = audit_pairs(
+            one, self.lanes, self.config, brake_mps2_by_kind=self._brake_table,
+            wheelbase_by_kind=self._wheel_table, with_force=False,
+        )
+        ego = int(states.id[ego_row])
+        a, b, rho = res.columns["a_id"], res.columns["b_id"], res.columns["rho"]
+        mine = np.flatnonzero((a == ego) | (b == ego))
+        if mine.size == 0:
             return 0.0, -1
-        return float(rho[j]), int(states.id[j])
+        top = mine[int(np.argmax(rho[mine]))]
+        return float(rho[top]), int(b[top] if a[top] == ego else a[top])
 
     def messages(
         self, step: int, t_s: float, states: ActorStates
     ) -> list[tuple[str, type[Message], bytes]]:
         """(topic, message class, serialized message) of every viz channel for one step."""
-        del step  # the time says it all; kept for the recorder's uniform call
         now = frozenset(states.id.tolist())
         gone = sorted(self._previous_ids - now)
         ego_rows = np.flatnonzero(states.is_ego)
         ego_id = int(states.id[ego_rows[0]]) if ego_rows.size else -1
         rho, binding = None, -1
         if self.specs is not None and ego_rows.size:
-            rho, binding = self.ego_potential(t_s, states, int(ego_rows[0]))
+            rho, binding = self.ego_potential(step, t_s, states, int(ego_rows[0]))
         update = scene_update(
             t_s, states, road_map=None if self._lanes_sent else self.road_map,
             despawned_ids=gone, labels=actor_labels(states, rho), origin_ns=self.origin_ns,

@@ -1,17 +1,25 @@
-"""Export an audit to a rerun `.rrd` file (rerun-sdk 0.41, offline, no viewer spawned).
+"""Export an audit to a rerun `.rrd` file (rerun-sdk >= 0.41, offline, no viewer spawned).
 
 Content, all on the `step` (sequence) and `time` (duration) timelines:
 - `world/lanes` (static): lane centre lines from the log's road map;
-- `world/vehicles`: every valid actor's box as a closed `LineStrips2D` outline (ego blue,
-  collided actors red, others grey);
+- `world/vehicles/<id>`: one entity per actor (click it in the view), its box as a closed
+  `LineStrips2D` outline while it exists (ego blue, collided red, others grey) and a static
+  label "id kind"; an empty strip list the step after it leaves clears it;
+- `world/claims/ego`, `world/claims/binding`: the claimed sets of the ego and of the actor its
+  potential is largest with (`ego_rho_actor`), as the outlines of their safety-procedure
+  footprints every 0.5 s (`viz.claim_footprints`, the audit's procedure and vehicle specs);
 - `world/ego_force`: the total safety force on the ego (sum over its pairs with rho > 0) as an
   `Arrows2D` from the ego's centre, drawn only while rho > 0; its length is scaled to the run
   (2 m + 8 m * |F| / max |F|) because the force's unit (m*s) is not a length;
-- `plots/rho/*`, `plots/controls/*`, `plots/speed/*`, `plots/margin/*`: `rr.Scalars` series;
+- `plots/rho/*`, `plots/controls/*`, `plots/speed/*`, `plots/margin/*`, `plots/rss/*`
+  (longitudinal safe and current distance [m], dangerous 0/1), `plots/ttc/*` (min TTC [s], gaps
+  where there is none): `rr.Scalars` series from the audit's step columns;
 - `events`, `trace`: `rr.TextLog` lines for the log events and the explained moments;
-- a default blueprint: the top-down `Spatial2DView` beside a column of `TimeSeriesView`s.
+- a default blueprint: the top-down `Spatial2DView` and the trace and events `TextLogView`s
+  beside a column of `TimeSeriesView`s.
 
-Everything is sent with `send_columns` (one call per entity), never a per-step `rr.log` loop.
+Everything is sent with `send_columns` (one call per entity, vectorised over steps), never a
+per-step `rr.log` loop.
 """
 
 from __future__ import annotations
@@ -46,7 +54,13 @@ SERIES: tuple[tuple[str, str, str, int], ...] = (
     ("plots/controls/steer", "ego_steer_rad", "steer [rad]", 0x2CA02CFF),
     ("plots/speed/ego", "ego_speed_mps", "ego speed [m/s]", 0x1F4E79FF),
     ("plots/margin/ego_min", "ego_min_margin", "ego min constraint margin [m^2]", 0x00787AFF),
+    ("plots/rss/safe_lon", "rss_lon_safe_m", "RSS safe longitudinal distance [m]", 0xD62728FF),
+    ("plots/rss/current_lon", "rss_lon_current_m", "longitudinal gap [m]", 0x1F4E79FF),
+    ("plots/rss/dangerous", "rss_dangerous", "RSS dangerous (1 = yes)", 0xFF7F0EFF),
+    ("plots/ttc/min_ttc", "min_ttc_s", "min TTC [s]", 0x9467BDFF),
 )
+CLAIM_EGO_RGBA = 0x1F77B4B0
+CLAIM_BINDING_RGBA = 0xD62728B0
 
 
 def _vehicle_outlines(series: Any, ego_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,6 +81,106 @@ def _vehicle_outlines(series: Any, ego_id: int) -> tuple[np.ndarray, np.ndarray,
     collided = (np.asarray(series.flags)[valid] & np.uint32(ActorFlag.COLLIDED)) != 0
     colors = np.where(ids == ego_id, EGO_RGBA, np.where(collided, COLLIDED_RGBA, OTHER_RGBA))
     return strips, colors.astype(np.uint32), valid.sum(axis=1)
+
+
+def _kind_names() -> dict[int, str]:
+    from sffaudit.log import ActorKind
+
+    return {int(k): k.name.lower().replace("_", " ") for k in ActorKind}
+
+
+def _send_vehicles(rec: Any, series: Any, ego_id: int, times: list[Any]) -> list[str]:
+    """One entity per actor: its outline (per step, `send_columns`) and static label; returns
+    the entity paths."""
+    import rerun as rr
+
+    strips, colors, lengths = _vehicle_outlines(series, ego_id)
+    valid = np.asarray(series.valid, dtype=bool)
+    t_n, n = valid.shape
+    # row-major (step, actor) order of `strips` -> index of each valid cell
+    cell = np.full(valid.shape, -1, dtype=np.int64)
+    cell[valid] = np.arange(int(valid.sum()))
+    names = _kind_names()
+    seq, dur = times
+    paths = []
+    for j in range(n):  # one entity per actor: one call each, vectorised over its steps
+        rows = np.flatnonzero(valid[:, j])
+        if rows.size == 0:
+            continue
+        span = np.arange(rows[0], min(rows[-1] + 2, t_n))  # one step past the end clears it
+        here = valid[span, j]
+        aid = int(series.ids[j])
+        path = f"world/vehicles/{aid}"
+        kind = names.get(int(series.kind[rows[0], j]), "actor")
+        label = f"{'ego ' if aid == ego_id else ''}{aid} {kind}"
+        rec.log(path, rr.LineStrips2D.from_fields(labels=[label], radii=0.06), static=True)
+        idx = cell[span[here], j]
+        rec.send_columns(
+            path,
+            [rr.TimeColumn("step", sequence=seq[span]), rr.TimeColumn("time", duration=dur[span])],
+            rr.LineStrips2D.columns(
+                strips=_strips_arrow(strips[idx]), colors=colors[idx]
+            ).partition(here.astype(np.int64)),
+        )
+        paths.append(path)
+    del lengths
+    return paths
+
+
+def _claim_rows(series: Any, steps: pd.DataFrame, ego_id: int) -> dict[str, np.ndarray]:
+    """(T,) column of the series to draw claims for, per role: the ego, and the actor its
+    potential is largest with (`ego_rho_actor`); -1 where there is none."""
+    t_n = series.n_steps
+    valid = np.asarray(series.valid, dtype=bool)
+    ego = np.full(t_n, series.column(ego_id), dtype=np.int64)
+    ego[(ego < 0) | ~valid[np.arange(t_n), np.maximum(ego, 0)]] = -1
+    bind = np.full(t_n, -1, dtype=np.int64)
+    if "ego_rho_actor" in steps and "step" in steps and len(steps):
+        actor = (
+            steps.set_index("step")["ego_rho_actor"].reindex(np.asarray(series.steps))
+            .fillna(-1).to_numpy(dtype=np.int64)
+        )
+        ids = np.asarray(series.ids, dtype=np.int64)
+        order = np.argsort(ids, kind="stable")
+        pos = np.clip(np.searchsorted(ids[order], actor), 0, max(ids.size - 1, 0))
+        hit = (ids[order][pos] == actor) & (actor >= 0) if ids.size else actor < -1
+        bind = np.where(hit, order[pos] if ids.size else -1, -1).astype(np.int64)
+        ok = bind >= 0
+        ok[ok] = valid[np.flatnonzero(ok), bind[ok]]
+        bind[~ok] = -1
+    return {"ego": ego, "binding": bind}
+
+
+def _claim_strips(series: Any, cols: np.ndarray, road_map: Any, specs: Any) -> tuple[Any, Any]:
+    """Closed outlines (M, 5, 2) of the claim footprints of series column cols[k] at each step
+    k (none where cols[k] < 0) and the (T,) count per step. The procedure does not depend on
+    the absolute time, so every row is evaluated at t0 = 0 in one vectorised call."""
+    from sffaudit.audit.result import AuditConfig
+    from sffaudit.audit.run import sff_config_for
+    from sffaudit.log import ActorStates
+    from sffaudit.viz.claim_footprints import brake_lut, claim_footprints
+
+    counts = np.zeros(series.n_steps, dtype=np.int64)
+    rows = np.flatnonzero(cols >= 0)
+    if rows.size == 0:
+        return np.zeros((0, 5, 2), np.float32), counts
+    c = cols[rows]
+    fields = {f: getattr(series, f)[rows, c] for f in ActorStates.field_names() if f != "id"}
+    states = ActorStates.from_arrays(id=np.asarray(series.ids)[c], **fields)
+    feet = claim_footprints(
+        states, road_map, sff_config_for(AuditConfig()), brake_by_kind=brake_lut(specs),
+        t0_s=0.0,
+    )
+    closed = np.concatenate([feet.corners, feet.corners[:, :, :1]], axis=2)  # (R, J, 5, 2)
+    counts[rows] = feet.count
+    return closed[feet.valid()].astype(np.float32), counts
+
+
+def _float_column(col: pd.Series) -> np.ndarray:
+    """A step column as float64 with NaN for missing and non-finite values (gaps in a plot)."""
+    values = np.array(pd.to_numeric(col.astype("object"), errors="coerce"), dtype=np.float64)
+    values[~np.isfinite(values)] = np.nan
+    return values
 
 
 def _strips_arrow(strips: np.ndarray) -> Any:
@@ -119,18 +233,24 @@ def _ego_force(series: Any, steps: pd.DataFrame, pairs: pd.DataFrame, ego_id: in
 
 
 def blueprint() -> rrb.Blueprint:
-    """Top-down view beside the potential, controls, speed and margin plots, events below."""
+    """Top-down view with the trace and events below it, beside the potential, RSS, TTC,
+    controls, speed and margin plots."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial2DView(origin="world", name="top-down scene"),
-                rrb.TextLogView(origin="events", name="events"),
-                row_shares=[4, 1],
+                rrb.Horizontal(
+                    rrb.TextLogView(origin="trace", name="trace: explained moments"),
+                    rrb.TextLogView(origin="events", name="events"),
+                ),
+                row_shares=[3, 1],
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="plots/rho", name="safety potential rho"),
+                rrb.TimeSeriesView(origin="plots/rss", name="RSS longitudinal"),
+                rrb.TimeSeriesView(origin="plots/ttc", name="time to collision"),
                 rrb.TimeSeriesView(origin="plots/controls", name="controls"),
                 rrb.TimeSeriesView(origin="plots/speed", name="speed"),
                 rrb.TimeSeriesView(origin="plots/margin", name="constraint margin"),
@@ -183,12 +303,14 @@ def write_rrd(result: AuditResult, path: str | Path) -> Path:
         lanes = [rm.lane_points(i).astype(np.float32) for i in range(rm.n_lanes)]
         rec.log("world/lanes", rr.LineStrips2D(lanes, colors=LANE_RGBA, radii=0.08), static=True)
 
-        strips, colors, lengths = _vehicle_outlines(series, ego_id)
-        rec.send_columns(
-            "world/vehicles",
-            times,
-            rr.LineStrips2D.columns(strips=_strips_arrow(strips), colors=colors).partition(lengths),
-        )
+        _send_vehicles(rec, series, ego_id, [seq, t_s])
+        for role, cols in _claim_rows(series, steps_df, ego_id).items():
+            claim, counts = _claim_strips(series, cols, rm, log.meta.specs)
+            rgba = CLAIM_EGO_RGBA if role == "ego" else CLAIM_BINDING_RGBA
+            entity = f"world/claims/{role}"
+            rec.log(entity, rr.LineStrips2D.from_fields(colors=rgba, radii=0.05), static=True)
+            strips = rr.LineStrips2D.columns(strips=_strips_arrow(claim))
+            rec.send_columns(entity, times, strips.partition(counts))
 
         origin, vec, show = _ego_force(series, steps_df, result.pairs, ego_id)
         n_arrow = show.astype(np.int64)
@@ -213,7 +335,7 @@ def write_rrd(result: AuditResult, path: str | Path) -> Path:
         for entity, col, name, rgba in SERIES:
             if col not in steps_df or len(steps_df) == 0:
                 continue
-            values = pd.to_numeric(steps_df[col], errors="coerce").to_numpy(dtype=np.float64)
+            values = _float_column(steps_df[col])
             rec.log(entity, rr.SeriesLines(colors=rgba, names=name, widths=1.5), static=True)
             rec.send_columns(entity, step_times, rr.Scalars.columns(scalars=values))
 

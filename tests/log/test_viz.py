@@ -144,20 +144,17 @@ def test_claims_are_the_audit_procedure_footprints(viz_log: Path) -> None:
     assert half == pytest.approx(float(ref.half_len[0]))
 
 
-def test_ego_potential_channel_matches_the_grid_audit(viz_log: Path) -> None:
-    """The plotted potential is the audit's (integration grid) ego max rho, step by step."""
-    from sffaudit.audit import AuditConfig, audit
-
+def test_ego_channels_follow_the_ego(viz_log: Path) -> None:
+    """One potential and one speed value per step; the speed is the ego's logged speed (the
+    potential itself is checked against the audit in tests/report/test_viz_potential.py)."""
     log = read(viz_log)
     got = _decoded(viz_log, [EGO_RHO_TOPIC, EGO_SPEED_TOPIC])
-    rho = np.array([m.value for _, m in got[EGO_RHO_TOPIC]])
     speed = np.array([m.value for _, m in got[EGO_SPEED_TOPIC]])
-    result = audit(log, AuditConfig(sff_integration="grid", rss=False))
-    steps = result.steps
-    assert np.allclose(speed, steps["ego_speed_mps"].to_numpy())
-    ref = np.nan_to_num(steps["ego_max_rho"].to_numpy(dtype=float))
-    assert rho.shape == ref.shape
-    assert np.allclose(rho, ref, rtol=1e-9, atol=1e-12), np.abs(rho - ref).max()
+    rho = np.array([m.value for _, m in got[EGO_RHO_TOPIC]])
+    col = log.states.column(int(log.meta.ego_id))
+    assert rho.shape == speed.shape == (STEPS,) and np.all(rho >= 0)
+    np.testing.assert_array_equal(speed, log.states.speed[:, col])
+    assert [t for t, _ in got[EGO_RHO_TOPIC]] == [t for t, _ in got[EGO_SPEED_TOPIC]]
 
 
 def test_scene_wire_bytes_parse_to_protobufs_own_message(small_run: SyntheticRun) -> None:
@@ -216,3 +213,41 @@ def test_viz_off_writes_no_scene(tmp_path: Path, small_run: SyntheticRun) -> Non
             for topic, cls, data in builder.messages(k, k * DT_S, small_run.states[k]):
                 w.write_encoded(topic, cls, data, round(k * DT_S * 1e9))
     assert "/viz/scene" not in info(path)["channels"]
+
+
+def test_foxglove_layout_names_only_what_a_recording_carries(viz_log: Path) -> None:
+    """docs/foxglove-layout.json: a 3D panel on /viz/scene in frame map, plots of the ego's
+    potential and speed, the decisions raw; every topic and field it names exists in a
+    `record --viz` log."""
+    import json
+
+    from google.protobuf.wrappers_pb2 import DoubleValue
+
+    from sffaudit.log.proto import sffaudit_pb2
+
+    layout = json.loads((Path(__file__).parents[2] / "docs" / "foxglove-layout.json").read_text())
+    panels = layout["configById"]
+    three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
+    assert three_d["followTf"] == "map" and "/viz/scene" in three_d["topics"]
+    raw = next(v for k, v in panels.items() if k.startswith("RawMessages!"))
+    assert raw["topicPath"] == "/ego/decision"
+    channels = info(viz_log)["channels"]
+    classes = {"google.protobuf.DoubleValue": DoubleValue,
+               "sffaudit.Decision": sffaudit_pb2.Decision}
+    plotted = [p["value"] for k, v in panels.items() if k.startswith("Plot!") for p in v["paths"]]
+    assert any(p.startswith(EGO_RHO_TOPIC) for p in plotted)
+    assert any(p.startswith(EGO_SPEED_TOPIC) for p in plotted)
+    for path in plotted:
+        topic, field = path.split(".", 1)
+        assert topic in channels, path
+        fields = classes[channels[topic]["schema"]].DESCRIPTOR.fields_by_name
+        assert field in fields, path
+    for topic in [*three_d["topics"], raw["topicPath"]]:
+        assert topic in channels, topic
+    # the layout's tree names only panels it configures
+    def leaves(node: object) -> list[str]:
+        if isinstance(node, str):
+            return [node]
+        return leaves(node["first"]) + leaves(node["second"])  # type: ignore[index]
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
