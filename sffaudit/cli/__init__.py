@@ -44,7 +44,9 @@ def record(
     seed: Annotated[int, typer.Option(help="World seed.")] = 0,
     steps: Annotated[int, typer.Option(help="Steps of 0.05 s.")] = 5000,
     npcs: Annotated[int, typer.Option(help="Number of NPC vehicles.")] = 50,
-    viz: Annotated[bool, typer.Option(help="Also write Foxglove scene channels.")] = False,
+    viz: Annotated[
+        bool, typer.Option(help="Also write the Foxglove channels (boxes, labels, claimed sets, potential).")
+    ] = False,
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
     claimed_sets: Annotated[
         ClaimedSets, typer.Option(help="sff policy: claimed sets of the other actors.")

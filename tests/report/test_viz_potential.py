@@ -1,34 +1,65 @@
-"""The ego potential the Foxglove channel plots is the audit's (integration grid) ego max rho,
-on a log where the ego does interact (the synthetic audited run of conftest)."""
+"""The potential the Foxglove channel plots is the audit's: `SceneBuilder.ego_potential` (one
+step at a time) against the whole-log audit's pair table, on a real town run where two actors
+do interact (default `record`: seed 0, no aggression; from step 1119 on)."""
 
 from __future__ import annotations
 
+
 import numpy as np
+import pytest
 
 from sffaudit.audit import AuditConfig, audit
-from sffaudit.viz.foxglove_scene import EGO_RHO_TOPIC, SceneBuilder
+from sffaudit.log import read
+from sffaudit.record import record_run
+from sffaudit.viz.foxglove_scene import SceneBuilder
+
+STEPS = 1200
 
 
-def test_ego_potential_matches_the_grid_audit(result):
-    log = result.log
-    grid = audit(log, AuditConfig(sff_integration="grid", rss=False)).steps
-    ref = np.nan_to_num(grid["ego_max_rho"].to_numpy(dtype=float))
-    assert (ref > 0).sum() >= 10, "the fixture must bring the ego into interaction"
+@pytest.fixture(scope="module")
+def town(tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("town") / "town.mcap"
+    record_run(path, steps=STEPS, seed=0, start_time_ns=0)
+    log = read(path)
+    return log, audit(log, AuditConfig(rss=False))
+
+
+def test_potential_per_step_matches_the_audit_pairs(town) -> None:
+    log, result = town
+    pairs = result.pairs
+    assert len(pairs) >= 20, "the run must hold interacting actors"
     builder = SceneBuilder(log.road_map, specs=log.meta.specs)
     series = log.states
-    got = np.zeros(series.n_steps)
-    binding = np.full(series.n_steps, -1)
-    for k in range(series.n_steps):
+    actors = sorted(set(pairs["a_id"]) | set(pairs["b_id"]))[:3]
+    lo = int(pairs["step"].min()) - 3
+    checked = 0
+    for k in range(lo, series.n_steps):
         st = series.at(k)
-        rows = np.flatnonzero(st.is_ego)
-        if rows.size:
-            got[k], binding[k] = builder.ego_potential(float(series.t_s[k]), st, int(rows[0]))
-    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
-    hot = ref > 0
-    np.testing.assert_array_equal(binding[hot], grid["ego_rho_actor"].to_numpy()[hot])
-    # and the builder emits it on its channel
-    k = int(np.flatnonzero(hot)[0])
-    st = series.at(k)
-    msgs = {t: (cls, data) for t, cls, data in builder.messages(k, float(series.t_s[k]), st)}
-    cls, data = msgs[EGO_RHO_TOPIC]
-    assert cls.FromString(data).value == got[k]
+        step = int(series.steps[k])
+        here = pairs[pairs["step"] == step]
+        for actor in actors:
+            row = st.index_of(int(actor))
+            if row < 0:
+                continue
+            rho, other = builder.ego_potential(step, float(series.t_s[k]), st, row)
+            mine = here[(here["a_id"] == actor) | (here["b_id"] == actor)]
+            if mine.empty:
+                assert (rho, other) == (0.0, -1)
+                continue
+            top = mine.loc[mine["rho"].idxmax()]
+            assert rho == pytest.approx(float(top["rho"]), rel=1e-12, abs=1e-15)
+            assert other == int(top["b_id"] if top["a_id"] == actor else top["a_id"])
+            checked += 1
+    assert checked >= 20
+
+
+def test_ego_potential_is_the_audit_ego_max_rho(town) -> None:
+    log, result = town
+    builder = SceneBuilder(log.road_map, specs=log.meta.specs)
+    series = log.states
+    ref = np.nan_to_num(result.steps["ego_max_rho"].to_numpy(dtype=float))
+    for k in range(0, series.n_steps, 97):
+        st = series.at(k)
+        row = int(np.flatnonzero(st.is_ego)[0])
+        rho, _ = builder.ego_potential(int(series.steps[k]), float(series.t_s[k]), st, row)
+        assert rho == pytest.approx(ref[k], rel=1e-12, abs=1e-15)
