@@ -45,7 +45,8 @@ def record(
     steps: Annotated[int, typer.Option(help="Steps of 0.05 s.")] = 5000,
     npcs: Annotated[int, typer.Option(help="Number of NPC vehicles.")] = 50,
     viz: Annotated[
-        bool, typer.Option(help="Also write the Foxglove channels (boxes, labels, claimed sets, potential).")
+        bool,
+        typer.Option(help="Also write the Foxglove channels (boxes, labels, claimed sets, rho)."),
     ] = False,
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
     claimed_sets: Annotated[

@@ -4,7 +4,6 @@ do interact (default `record`: seed 0, no aggression; from step 1119 on)."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
