@@ -307,8 +307,21 @@ class SceneBuilder:
         rho = 0): `sff.audit_pairs` on this one step, exactly the audit's `ego_max_rho` and
         `ego_rho_actor`."""
         from sffaudit.log.types import StateSeries
-        from sffaudit.sff import audit_pairs
+        from sffaudit.sff import audit_pairs, procedure_rows
+        from sffaudit.sff.kernels.pairs import REACH_SLACK_M
 
+        # Only the actors the audit's broad phase can pair with the ego (centres within both
+        # padded reach radii, the same test `audit_pairs` applies): the ego's pairs are the
+        # audit's, bit for bit, without integrating the pairs that do not involve the ego.
+        rows, _ = procedure_rows(
+            states, self.lanes, self.config,
+            brake_mps2=self.brake_by_kind[states.kind.astype(np.int64)], t0_s=t_s,
+        )
+        reach = rows.reach_m + REACH_SLACK_M
+        near = np.hypot(states.x - states.x[ego_row], states.y - states.y[ego_row])
+        keep = np.flatnonzero(near <= reach[ego_row] + reach)
+        ego = int(states.id[ego_row])
+        states = states.take(keep)
         one = StateSeries(
             steps=np.array([int(step)]), t_s=np.array([float(t_s)]), ids=states.id,
             valid=np.ones((1, states.n), dtype=bool),
@@ -318,7 +331,6 @@ class SceneBuilder:
             one, self.lanes, self.config, brake_mps2_by_kind=self._brake_table,
             wheelbase_by_kind=self._wheel_table, with_force=False,
         )
-        ego = int(states.id[ego_row])
         a, b, rho = res.columns["a_id"], res.columns["b_id"], res.columns["rho"]
         mine = np.flatnonzero((a == ego) | (b == ego))
         if mine.size == 0:
