@@ -44,14 +44,17 @@ def record(
     seed: Annotated[int, typer.Option(help="World seed.")] = 0,
     steps: Annotated[int, typer.Option(help="Steps of 0.05 s.")] = 5000,
     npcs: Annotated[int, typer.Option(help="Number of NPC vehicles.")] = 50,
-    viz: Annotated[bool, typer.Option(help="Also write Foxglove scene channels.")] = False,
+    viz: Annotated[
+        bool,
+        typer.Option(help="Also write the Foxglove channels (boxes, labels, claimed sets, rho)."),
+    ] = False,
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
     claimed_sets: Annotated[
         ClaimedSets, typer.Option(help="sff policy: claimed sets of the other actors.")
     ] = "procedure",
     predictor: Annotated[
         Path | None,
-        typer.Option(help="sff policy: predictor checkpoint (.pt) [default: the shipped one]."),
+        typer.Option(help="sff policy: predictor checkpoint (.pt) \\[default: the shipped one]."),
     ] = None,
 ) -> None:
     """Simulate one run and record it to MCAP."""

@@ -87,7 +87,7 @@ def audit(
     out: Annotated[
         Path | None,
         typer.Option(
-            "-o", "--out", help="Report folder [default: reports/NAME; a fleet: reports/fleet]."
+            "-o", "--out", help="Report folder \\[default: reports/NAME; a fleet: reports/fleet]."
         ),
     ] = None,
     fmt: Annotated[
@@ -98,7 +98,7 @@ def audit(
     ] = "procedure",
     predictor: Annotated[
         Path | None,
-        typer.Option(help="Predictor checkpoint (.pt) [default: the shipped one]."),
+        typer.Option(help="Predictor checkpoint (.pt) \\[default: the shipped one]."),
     ] = None,
     rrd: Annotated[bool, typer.Option(help="Write run.rrd for rerun.")] = True,
     integration: Annotated[
@@ -182,13 +182,23 @@ def audit_fleet(
 
 
 @app.command()
-def view(file: Annotated[Path, typer.Argument(help="A .rrd file (or a report folder).")]) -> None:
-    """Open a rerun recording in the rerun viewer, or say how."""
+def view(
+    file: Annotated[Path, typer.Argument(help="A .rrd file (or a report folder).")],
+    spawn: Annotated[
+        bool,
+        typer.Option(help="Start the rerun viewer; --no-spawn only prints how to open the file."),
+    ] = True,
+) -> None:
+    """Open a rerun recording (with the blueprint it carries) in the rerun viewer, or say how.
+
+    The viewer is started only with --spawn on a terminal and when the `rerun` binary (shipped
+    with rerun-sdk) is found; otherwise the command prints the path and how to open it."""
     path = file / "run.rrd" if file.is_dir() else file
     if not path.exists():
         raise SffauditError(f"{path} does not exist; run `sffaudit audit LOG -o DIR` first.")
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not sys.stdout.isatty() or not Path(exe).exists():
+    if not spawn or not sys.stdout.isatty() or not Path(exe).exists():
+        typer.echo(path)
         typer.echo(f"open it with: rerun {path}   (or `rerun --serve-web {path}` for a browser)")
         return
     subprocess.run([exe, str(path)], check=False)
