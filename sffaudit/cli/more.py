@@ -144,7 +144,7 @@ def import_sumo_cmd(
     default_size: Annotated[
         tuple[float, float] | None,
         typer.Option(
-            metavar="LENGTH WIDTH", help="Size [m] of vehicle types --types does not define."
+            metavar="LENGTH WIDTH", help="Size \\[m] of vehicle types --types does not define."
         ),
     ] = None,
     ego: Annotated[str | None, typer.Option(help="SUMO vehicle id to treat as ego.")] = None,

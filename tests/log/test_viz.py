@@ -251,3 +251,25 @@ def test_foxglove_layout_names_only_what_a_recording_carries(viz_log: Path) -> N
         return leaves(node["first"]) + leaves(node["second"])  # type: ignore[index]
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+
+
+def test_time_origin_plain_recordings_are_reproducible_viz_ones_real(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A plain recording starts its log time at 0, so two recordings of one seed are the same
+    bytes; a --viz recording starts at the wall clock (Foxglove shows when it was recorded),
+    unless SOURCE_DATE_EPOCH fixes it."""
+    import time
+
+    from sffaudit.record import record_run, recording_origin_ns
+
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    for p in (a, b):
+        record_run(p, seed=5, steps=20, n_npcs=10)
+    assert a.read_bytes() == b.read_bytes()
+    assert recording_origin_ns() == 0
+    before = time.time_ns()
+    assert before - 1e9 <= recording_origin_ns(wall_clock=True) <= time.time_ns()
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    assert recording_origin_ns(wall_clock=True) == 1_700_000_000 * 10**9
