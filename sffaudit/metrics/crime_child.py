@@ -7,8 +7,11 @@ pure-Python protobuf implementation, see there); it needs the optional extra `cr
 
 from __future__ import annotations
 
+import copy
+import functools
 import logging
 import math
+import traceback
 
 import numpy as np
 
@@ -72,26 +75,40 @@ def build_scenario(scene: dict):
     return sc
 
 
+@functools.cache
+def _default_configuration():
+    """CriMe's default configuration, built once: its constructor loads the vehicle parameters
+    from YAML (~0.15 s); each measure gets a deep copy (~0.3 ms), the same as a fresh one."""
+    from commonroad_crime.data_structure.configuration import CriMeConfiguration
+
+    return CriMeConfiguration()
+
+
+def _where(e: Exception) -> str:
+    """The exception and the function it was raised in, e.g. "AssertionError() in f"."""
+    frames = traceback.extract_tb(e.__traceback__)
+    return f"{e!r} in {frames[-1].name}" if frames else repr(e)
+
+
 def evaluate(scene: dict) -> dict:
     """{measure: value at time step 0} for the scene's measures; NaN and "error:<measure>"
-    where CriMe raised."""
+    (the exception and the function that raised it) where CriMe raised."""
     import commonroad_crime.measure as crime_measures
-    from commonroad_crime.data_structure.configuration import CriMeConfiguration
 
     logging.disable(logging.WARNING)
     out: dict = {"name": scene["name"]}
     try:
         sc = build_scenario(scene)
     except Exception as e:  # noqa: BLE001 - reported per scene, not fatal to the batch
-        return out | {m: math.nan for m in scene["measures"]} | {"error:scene": repr(e)}
+        return out | {m: math.nan for m in scene["measures"]} | {"error:scene": _where(e)}
     for name in scene["measures"]:
         try:
-            config = CriMeConfiguration()
+            config = copy.deepcopy(_default_configuration())
             config.update(ego_id=EGO_ID, sce=sc)
             measure = getattr(crime_measures, name)(config)
             value = measure.compute(vehicle_id=OTHER_ID, time_step=0, verbose=False)
             out[name] = float(value)
         except Exception as e:  # noqa: BLE001
             out[name] = math.nan
-            out[f"error:{name}"] = repr(e)
+            out[f"error:{name}"] = _where(e)
     return out

@@ -12,10 +12,8 @@ connectors), never by comparing with CriMe, and spread the choice over the log.
   max_yaw_err_rad of the lane, b ahead, lateral offsets within lane_offset_m), for CriMe's
   lane-based `THW`, `TTC` and `ALongReq`; the scene frame turns the lane to FRAME_TILT_RAD
   from +x (`crime_bridge`).
-- `pet_scenes`: pairs of actors that drive through conflicting connectors of one junction
-  (the road map's conflict zones), with their logged trajectories from before the first of
-  them reaches the junction until both have left, on lanelets of their incoming, connector
-  and exit lanes with the junction's incomings, for `PET`.
+
+Junction passages for CriMe's `PET` are picked by `crime_pet.pet_scenes`.
 """
 
 from __future__ import annotations
@@ -25,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from sffaudit.log.reader import RunLog
-from sffaudit.log.roadmap import TURN_LEFT, TURN_RIGHT
 from sffaudit.metrics.crime_bridge import (
     FRAME_TILT_RAD,
     CrimeScene,
@@ -34,14 +31,13 @@ from sffaudit.metrics.crime_bridge import (
     motion_samples,
 )
 from sffaudit.metrics.criticality import box_rows, ttc_ca, ttc_cv
-from sffaudit.metrics.pet import ConflictZones, conflict_area
 
 
 @dataclass(frozen=True)
 class Picked:
     """One picked pair-step: log row, columns a (CriMe's ego) and b, their box rows (7,) and
-    the scenes built from them; for PET scenes rows_span is the (first, last) log row of the
-    trajectories."""
+    the scenes built from them; for PET scenes (`crime_pet`) rows_span is the window (first,
+    last) of log rows that CriMe reads."""
 
     row: int
     a: int
@@ -63,7 +59,7 @@ def _all_pairs(log: RunLog, stride: int) -> tuple[np.ndarray, np.ndarray, np.nda
     return r[ok], ia[ok], ib[ok]
 
 
-def _spread(idx: np.ndarray, n: int) -> np.ndarray:
+def spread(idx: np.ndarray, n: int) -> np.ndarray:
     """At most n of idx, evenly spaced over it (deterministic)."""
     if idx.size <= n:
         return idx
@@ -85,8 +81,8 @@ def contact_scenes(
     A, B = box_rows(log.states, r, ia), box_rows(log.states, r, ib)
     ttc = (ttc_cv if model == "cv" else ttc_ca)(A, B, horizon_s)
     near = np.hypot(A[:, 0] - B[:, 0], A[:, 1] - B[:, 1]) < 30.0
-    contact = _spread(np.flatnonzero(np.isfinite(ttc) & (ttc > 0) & (A[:, 3] > 0.5)), n_contact)
-    clear = _spread(np.flatnonzero(~np.isfinite(ttc) & near), n_clear)
+    contact = spread(np.flatnonzero(np.isfinite(ttc) & (ttc > 0) & (A[:, 3] > 0.5)), n_contact)
+    clear = spread(np.flatnonzero(~np.isfinite(ttc) & near), n_clear)
     out = []
     for i in np.concatenate([contact, clear]):
         scene = extrapolated_scene(f"{model}:{r[i]}:{ia[i]}:{ib[i]}", A[i], B[i], model,
@@ -142,7 +138,7 @@ def following_scenes(
     )
     t = np.arange(int(round(horizon_s / dt_s)) + 1) * dt_s
     out = []
-    for i in _spread(np.flatnonzero(ok), n):
+    for i in spread(np.flatnonzero(ok), n):
         name, sizes = f"follow:{r[i]}:{ia[i]}:{ib[i]}", ((A[i, 5], A[i, 6]), (B[i, 5], B[i, 6]))
         scenes = []
         for model, measures, b_acc in (("cv", ("THW", "ALongReq"), 0.0), ("ca", ("TTC",), None)):
@@ -158,48 +154,3 @@ def _is_straight(points: np.ndarray, tol_m: float = 0.05) -> bool:
     d = points[-1] - points[0]
     n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9)
     return bool(np.abs((points - points[0]) @ n).max() < tol_m)
-
-
-def pet_scenes(
-    log: RunLog, zones: ConflictZones, n: int, lead_s: float = 2.0, tail_s: float = 1.0
-) -> list[Picked]:
-    """Pairs of actors through conflicting connectors of one junction (module docstring)."""
-    s, rm = log.states, log.road_map
-    lane = np.where(s.valid, s.lane, -1).astype(int)
-    conn = np.where(lane >= 0, rm.junction[np.maximum(lane, 0)] >= 0, False)
-    cand = []
-    N = s.n_actors
-    for a in range(N):  # pairs of actors (not pair-steps): one scene per conflicting visit
-        la = np.unique(lane[conn[:, a], a])
-        for b in range(a + 1, N):
-            lb = np.unique(lane[conn[:, b], b])
-            for x in la:
-                for y in lb:
-                    if rm.junction[x] == rm.junction[y] and zones.conflict[x, y]:
-                        cand.append((a, b, int(x), int(y)))
-    # Connectors merging into neighbouring exit lanes conflict without their strips
-    # overlapping: they have no conflict area to encroach on.
-    cand = [c for c in cand if conflict_area(rm, zones, c[2], c[3]) is not None]
-    out = []
-    lead, tail = int(round(lead_s / log.dt_s)), int(round(tail_s / log.dt_s))
-    for a, b, x, y in [cand[i] for i in _spread(np.arange(len(cand)), n)]:
-        on_a, on_b = np.flatnonzero(lane[:, a] == x), np.flatnonzero(lane[:, b] == y)
-        first = max(min(on_a[0], on_b[0]) - lead, 0)
-        last = min(max(on_a[-1], on_b[-1]) + tail, s.n_steps - 1)
-        span = np.arange(first, last + 1)
-        if not (s.valid[span, a].all() and s.valid[span, b].all()):
-            continue
-        lanes_used = sorted({int(v) for v in lane[span, a]} | {int(v) for v in lane[span, b]})
-        incomings = []
-        for c in (x, y):
-            pred = [p for p in lanes_used if c in {int(q) for q in rm.successors(p)}]
-            turn = {TURN_LEFT: "left", TURN_RIGHT: "right"}.get(int(rm.turn[c]), "straight")
-            incomings.append({"lanelets": pred, turn: [c]})
-        ego = box_rows(s, span, np.full(span.size, a))[:, :5]
-        other = box_rows(s, span, np.full(span.size, b))[:, :5]
-        scene = lane_scene(f"pet:{a}:{b}:{x}:{y}", rm, lanes_used, ego, other,
-                           (s.length[first, a], s.width[first, a]),
-                           (s.length[first, b], s.width[first, b]), log.dt_s, ("PET",),
-                           incomings)  # fmt: skip
-        out.append(Picked(int(first), a, b, ego[0], other[0], (scene,), (int(first), int(last))))
-    return out

@@ -1,11 +1,12 @@
 """Post-encroachment time (PET) at the junction conflict zones of the road map.
 
-Conflict area of two conflicting junction connectors a and b: the part of a's lane strip
-(centre line +- half the lane width) between its conflict-zone arc lengths zone_in[a, b] and
-zone_out[a, b], intersected with the same part of b's strip (zone_in[b, a] .. zone_out[b, a]).
-The zones are the road map's connector conflict zones (`simulator.lanes.LaneGeometry`:
-conflict (L, L) bool, zone_in / zone_out (L, L) [m] along the row lane); this module takes any
-object with those three fields (`ConflictZones`), so it needs no simulator.
+Conflict area of two conflicting junction connectors a and b: the overlap of their lane strips
+(centre line +- half the lane width, `lane_strip`), as CommonRoad-CriMe takes the overlap of
+two lanelet polygons and `sffaudit.rss.conflicts` the overlap of two lane polygons. Which
+connectors conflict comes from any object with a `conflict` (L, L) bool table
+(`ConflictZones`): `sffaudit.rss.conflicts.ConflictTables.of(rm).kernel` (lane polygons that
+overlap; the audit's own tables) or `simulator.lanes.LaneGeometry` (centre lines within 2.6 m;
+pairs merging into neighbouring lanes then have no area and are left out).
 
 An actor occupies the area at a logged step when its box intersects it (touching counts).
 Its entry time is the time of the first occupied step, its exit time the time of the first
@@ -17,7 +18,10 @@ first,
 the time between the first actor leaving the conflict area and the second reaching it (Allen,
 Shin and Cooper 1978, as criticality-metrics.readthedocs.io and CommonRoad-CriMe define it).
 PET is 0 when the two occupy the area at one and the same step, inf when either never enters.
-Step resolution: the times are the logged step times, nothing is interpolated.
+Step resolution: the times are the logged step times, nothing is interpolated. The true entry
+lies between the last free and the first occupied step and the true exit likewise, so PET errs
+by less than one step either way. (CriMe 0.4.5 takes the last free step as the entry: its PET
+is ours minus one step, and it reports inf where ours is 0; `tests/metrics/test_crime_pet.py`.)
 """
 
 from __future__ import annotations
@@ -31,11 +35,9 @@ from sffaudit.log import RoadMap
 
 
 class ConflictZones(Protocol):
-    """The road map's connector conflict zones (e.g. `simulator.lanes.LaneGeometry`)."""
+    """Which lanes conflict (e.g. `sffaudit.rss.conflicts.ConflictKernel`)."""
 
     conflict: np.ndarray  # (L, L) bool
-    zone_in: np.ndarray  # (L, L) [m] along the row lane
-    zone_out: np.ndarray  # (L, L) [m]
 
 
 def lane_bounds(
@@ -74,14 +76,12 @@ def lane_strip(road_map: RoadMap, lane: int, s0_m: float = 0.0, s1_m: float = np
 
 def conflict_area(road_map: RoadMap, zones: ConflictZones, lane_a: int, lane_b: int):
     """The conflict area of connectors lane_a and lane_b (module docstring) as a shapely
-    geometry, or None when they do not conflict or the area is empty."""
+    geometry, or None when they do not conflict or their strips do not overlap."""
     a, b = int(lane_a), int(lane_b)
     if not (zones.conflict[a, b] and zones.conflict[b, a]):
         return None
-    strip_a = lane_strip(road_map, a, zones.zone_in[a, b], zones.zone_out[a, b])
-    strip_b = lane_strip(road_map, b, zones.zone_in[b, a], zones.zone_out[b, a])
-    area = strip_a.intersection(strip_b)
-    return None if area.is_empty else area
+    area = lane_strip(road_map, a).intersection(lane_strip(road_map, b))
+    return None if area.is_empty or area.area <= 0.0 else area
 
 
 def box_polygons(x, y, yaw, length, width) -> np.ndarray:
@@ -100,8 +100,9 @@ def occupancy(boxes: np.ndarray, valid: np.ndarray, areas: np.ndarray) -> np.nda
     return valid & shapely.intersects(boxes, np.asarray(areas, dtype=object)[:, None])
 
 
-def _entry_exit(occ: np.ndarray, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(K, T) occupancy -> entry and exit times (K,) [s] (inf where absent)."""
+def entry_exit(occ: np.ndarray, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, T) occupancy at step times t_s (T,) [s] -> entry and exit times (K,) [s]: the first
+    occupied step and the first free step after it (inf where absent)."""
     K, T = occ.shape
     has = occ.any(axis=1)
     first = np.argmax(occ, axis=1)
@@ -120,8 +121,8 @@ def pet_from_occupancy(
     """PET of K pairs from their (K, T) occupancies of one conflict area each, at step times
     t_s (T,) [s]. Returns (pet_s (K,), first (K,) int: 0 when A left first, 1 when B did, -1
     where PET is 0 or inf)."""
-    a_in, a_out = _entry_exit(occ_a, t_s)
-    b_in, b_out = _entry_exit(occ_b, t_s)
+    a_in, a_out = entry_exit(occ_a, t_s)
+    b_in, b_out = entry_exit(occ_b, t_s)
     a_first = a_out <= b_in
     b_first = b_out <= a_in
     never = ~np.isfinite(a_in) | ~np.isfinite(b_in)
@@ -129,6 +130,13 @@ def pet_from_occupancy(
     pet = np.where(never, np.inf, pet)
     first = np.where(never | ~(a_first | b_first), -1, np.where(a_first, 0, 1))
     return pet, first
+
+
+def track(series, rows: np.ndarray, col: int) -> dict:
+    """One actor of a `StateSeries` at log rows `rows` (T,) int as `pair_pet` takes it: x, y,
+    yaw, length, width, lane, valid, each (T,)."""
+    return {k: getattr(series, k)[rows, col]
+            for k in ("x", "y", "yaw", "length", "width", "lane", "valid")}  # fmt: skip
 
 
 def pair_pet(
