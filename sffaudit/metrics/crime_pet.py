@@ -28,18 +28,31 @@ actors came from (lanes that are left / right neighbours form one road). Lanes f
 out, because CriMe's choice of the other vehicle's "direction lanelet"
 (`ET.get_dir_lanelet_id`) takes the predecessor of the next lanelet it enters that it did not
 reach from its present ones, which past the exit lane is a lane away from the conflict area.
+
+That inference also assumes each vehicle's centre lies in its own lanelets: a car whose centre
+is off its logged lane (an NPC changing lanes at the junction, say) can make CriMe take the
+lanelet it came from as its direction and find an empty conflict area (PET inf). `Picked.on_lanes`
+says whether the scene is free of that (our geometry: every row where an actor's logged lane
+is a scene lane has its centre in that lane's strip, `pet.lane_strip`).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
 from sffaudit.log.reader import RunLog
 from sffaudit.log.roadmap import TURN_LEFT, TURN_RIGHT
 from sffaudit.metrics.crime_bridge import lane_scene
 from sffaudit.metrics.crime_scenes import Picked, spread
 from sffaudit.metrics.criticality import box_rows
-from sffaudit.metrics.pet import ConflictZones, box_polygons, conflict_area, entry_exit
+from sffaudit.metrics.pet import (
+    ConflictZones,
+    box_polygons,
+    conflict_area,
+    entry_exit,
+    lane_strip,
+)
 
 KINDS = ("cross", "cut", "clear")
 
@@ -181,4 +194,18 @@ def _scene(log: RunLog, v: tuple, kind: str, i: int, j: int, first: int, last: i
                        (s.length[first, a], s.width[first, a]),
                        (s.length[first, b], s.width[first, b]), log.dt_s, ("PET",),
                        list(roads.values()))  # fmt: skip
-    return Picked(first, a, b, ego[0], other[0], (scene,), (first, last))
+    on = all(_centres_on_lanes(log, col, span[:-1], lanes) for col in (a, b))
+    return Picked(first, a, b, ego[0], other[0], (scene,), (first, last), on)
+
+
+def _centres_on_lanes(log: RunLog, col: int, rows: np.ndarray, lanes: list[int]) -> bool:
+    """Whether actor col's centre lies in the strip of its logged lane at every row where that
+    lane is one of `lanes`."""
+    s, rm = log.states, log.road_map
+    lane = s.lane[rows, col].astype(int)
+    pts = shapely.points(s.x[rows, col], s.y[rows, col])
+    for ln in set(lanes) & {int(q) for q in lane}:
+        at = lane == ln
+        if not shapely.intersects(lane_strip(rm, ln), pts[at]).all():
+            return False
+    return True

@@ -37,7 +37,8 @@ from sffaudit.metrics.criticality import box_rows, ttc_ca, ttc_cv
 class Picked:
     """One picked pair-step: log row, columns a (CriMe's ego) and b, their box rows (7,) and
     the scenes built from them; for PET scenes (`crime_pet`) rows_span is the window (first,
-    last) of log rows that CriMe reads."""
+    last) of log rows that CriMe reads, and on_lanes whether each actor's centre lies in the
+    strip of its logged lane at every row of it where that lane is one of the scene's."""
 
     row: int
     a: int
@@ -46,6 +47,7 @@ class Picked:
     b_box: np.ndarray
     scenes: tuple[CrimeScene, ...]
     rows_span: tuple[int, int] = (0, 0)
+    on_lanes: bool = True
 
 
 def _all_pairs(log: RunLog, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

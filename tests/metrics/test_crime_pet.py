@@ -13,6 +13,10 @@ steps, the boxes' occupancy of the conflict area by polygon intersection. Where 
   `max(i - 1, 0)`); the exit is the first free step for both. So CriMe's PET = ours - one step.
 - overlap: where both occupy the area at one step, our PET is 0 and CriMe's difference is
   negative, which it reports as inf (as it does for "no encroachment").
+- CriMe infers the conflict area from the lanelets that contain each vehicle's centre
+  (`ET.get_ca`, `get_dir_lanelet_id`); a car whose centre is off its logged lane (an NPC
+  changing lanes in the junction) can make it pick the lanelet it came from and find an empty
+  area (inf). Such scenes (`Picked.on_lanes` False, our geometry) are counted, not compared.
 - commonroad-io's `Lanelet.orientation_by_position` asserts that a point lies between the
   lanelet's end caps through `arccos` of a dot product; a point on a straight centre line (our
   simulated cars drive on them) rounds the dot product above 1, arccos gives NaN and the
@@ -37,8 +41,8 @@ from sffaudit.rss.conflicts import ConflictTables  # noqa: E402
 
 SEEDS = (11, 12)
 STEPS = 3000
-PER_LOG = {"cross": 60, "cut": 8, "clear": 8}
-MAX_SPAN_S = 10.0
+PER_LOG = {"cross": 70, "cut": 8, "clear": 8}
+MAX_SPAN_S = 12.0
 CRIME_RAISES = "AssertionError() in orientation_by_position"  # module docstring
 
 
@@ -61,7 +65,8 @@ def evaluated(tmp_path_factory) -> list[dict]:
             mine = [r for r in found if (r["lane_a"], r["lane_b"]) == (int(x), int(y))]
             rows.append({"seed": seed, "name": p.scenes[0].name, "kind": kind, "dt": log.dt_s,
                          "found": found, "ours": mine[0]["pet_s"] if mine else math.inf,
-                         "first": mine[0]["first"] if mine else -1})  # fmt: skip
+                         "first": mine[0]["first"] if mine else -1,
+                         "on_lanes": p.on_lanes})  # fmt: skip
             scenes.append(p.scenes[0])
     for row, value in zip(rows, crime_values(scenes), strict=True):
         row["crime"] = value["PET"]
@@ -80,7 +85,9 @@ def test_crime_raises_only_on_its_lanelet_orientation_assertion(evaluated) -> No
 
 
 def test_crossing_pet_is_crimes_plus_one_step(evaluated) -> None:
-    rows = _compared(evaluated, "cross")
+    crossing = _compared(evaluated, "cross")
+    rows = [r for r in crossing if r["on_lanes"]]
+    assert len(rows) >= 0.9 * len(crossing)  # off-lane centres are the exception
     ours = np.array([r["ours"] for r in rows])
     theirs = np.array([r["crime"] for r in rows])
     dt = np.array([r["dt"] for r in rows])
