@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.errors import SffauditError
+from sffaudit.log.names import LEVELS
 
 KEY = ("policy", "level", "seed")
 METRICS = {
@@ -91,7 +92,7 @@ def paired_compare(
 ) -> pd.DataFrame:
     """One row per (policy, level, metric): n_pairs, before_mean, after_mean, mean_diff (after -
     before, over the pairs), p_wilcoxon; for hard_brakes_per_km also before_pooled /
-    after_pooled. Levels in the order they first appear in `after`."""
+    after_pooled. Levels in the order of `sffaudit.log.names.LEVELS`, unknown ones after."""
     b = before if isinstance(before, pd.DataFrame) else load_runs(before)
     a = after if isinstance(after, pd.DataFrame) else load_runs(after)
     if policies is not None:
@@ -118,7 +119,7 @@ def paired_compare(
     out = pd.DataFrame(rows)
     if out.empty:
         return out
-    rank = {lv: i for i, lv in enumerate(dict.fromkeys(a["level"]))}
+    rank = {lv: i for i, lv in enumerate(dict.fromkeys([*LEVELS, *a["level"]]))}
     out["_rank"] = out["level"].map(rank)
     out = out.sort_values(["policy", "_rank"], kind="stable").drop(columns="_rank")
     return out.reset_index(drop=True)
