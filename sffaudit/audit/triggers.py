@@ -3,7 +3,7 @@
 Each detector looks at the log alone and returns derived events of kind "trigger" with a tag:
 - red_light_runner: another actor crossed a stop line on red within `near_m` of the ego;
 - cut_in / forced_lane_change: another actor changed into the ego's lane ahead within `near_m`
-  (forced when the actor was flagged as ignoring the surroundings);
+  along the lane (forced when the actor was flagged as ignoring the surroundings);
 - sudden_braking_ahead: the actor ahead of the ego in its corridor began braking harder than
   `hard_brake_mps2`;
 - junction_conflict: the ego and another actor on connectors of the same junction with rho > 0.
@@ -87,11 +87,8 @@ def detect_triggers(
                     ego_id,
                 )
             )
-        elif ev.kind == "lane_change" and series.lane[row, col] == series.lane[row, e]:
-            c, s = np.cos(series.yaw[row, e]), np.sin(series.yaw[row, e])
-            ahead = c * (series.x[row, col] - series.x[row, e]) + s * (
-                series.y[row, col] - series.y[row, e]
-            )
+        elif ev.kind == "lane_change" and 0 <= series.lane[row, e] == series.lane[row, col]:
+            ahead = _ahead_along_lane(series, road_map, row, e, col)
             if 0 < ahead < near_m:
                 forced = bool(series.flags[row, col] & np.uint32(ActorFlag.IGNORING_VEHICLES))
                 tag = "forced_lane_change" if forced else "cut_in"
@@ -111,6 +108,17 @@ def detect_triggers(
     out.extend(_sudden_braking(series, e, near_m, hard_brake_mps2, ego_id))
     out.extend(_junction_conflicts(series, pairs, road_map, ego_id, e))
     return sorted(out, key=lambda d: (d.step, d.detail))
+
+
+def _ahead_along_lane(series: StateSeries, road_map: RoadMap, row: int, e: int, col: int) -> float:
+    """How far [m] actor column `col` is ahead of the ego (column `e`) along the lane both are
+    on at state row `row`: the difference of their arc lengths on its centre line (a straight
+    projection on the ego's heading is wrong on a curved lane: a car round the corner, 100 m
+    on, projects to 30 m)."""
+    lane = int(series.lane[row, e])
+    xy = np.array([[series.x[row, e], series.y[row, e]], [series.x[row, col], series.y[row, col]]])
+    _, s_m, _, _ = road_map.project(xy, lanes=np.array([lane, lane]))
+    return float(s_m[1] - s_m[0])
 
 
 def _sudden_braking(
