@@ -26,6 +26,7 @@ from sffaudit.cli.app import (
     app,
     compile_notice,
     first_run,
+    predictor_needs_claimed_sets,
     shipped_predictor,
 )
 from sffaudit.errors import OutputExistsError, SffauditError
@@ -41,9 +42,9 @@ def record(
     ),
     policy: Annotated[Policy, typer.Option(help="Ego policy.")] = "autopilot",
     aggression: Annotated[Level, typer.Option(help="NPC aggression.")] = "no",
-    seed: Annotated[int, typer.Option(help="World seed.")] = 0,
-    steps: Annotated[int, typer.Option(help="Steps of 0.05 s.")] = 5000,
-    npcs: Annotated[int, typer.Option(help="Number of NPC vehicles.")] = 50,
+    seed: Annotated[int, typer.Option(min=0, help="World seed.")] = 0,
+    steps: Annotated[int, typer.Option(min=1, help="Steps of 0.05 s.")] = 5000,
+    npcs: Annotated[int, typer.Option(min=0, help="Number of NPC vehicles.")] = 50,
     viz: Annotated[bool, typer.Option(help="Also write Foxglove scene channels.")] = False,
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
     claimed_sets: Annotated[
@@ -56,6 +57,7 @@ def record(
 ) -> None:
     """Simulate one run and record it to MCAP."""
     params: dict[str, object] = {}
+    predictor_needs_claimed_sets(predictor, claimed_sets)
     if claimed_sets == "predictor":
         if policy != "sff":
             raise SffauditError("--claimed-sets predictor needs --policy sff.")
@@ -100,8 +102,8 @@ def demo(
     ] = Path("reports/demo"),
     policy: Annotated[Policy, typer.Option(help="Ego policy.")] = "sff",
     aggression: Annotated[Level, typer.Option(help="NPC aggression.")] = "intermediate",
-    seed: Annotated[int, typer.Option(help="World seed.")] = 1,
-    steps: Annotated[int, typer.Option(help="Steps.")] = 5000,
+    seed: Annotated[int, typer.Option(min=0, help="World seed.")] = 1,
+    steps: Annotated[int, typer.Option(min=1, help="Steps.")] = 5000,
     force: Annotated[bool, typer.Option(help="Overwrite an earlier demo in the folder.")] = False,
 ) -> None:
     """The main job on defaults: record one run, audit it, write the report, all into -o."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -41,6 +42,22 @@ Format = Literal["text", "json"]
 Backend = Literal["local", "ray"]
 
 FORMAT_HELP = "text: a table for people; json: for programs."
+
+
+def finite_positive(value: float) -> float:
+    """Option callback: a finite number > 0 (click's FloatRange lets NaN through)."""
+    if not (math.isfinite(value) and value > 0):
+        raise typer.BadParameter(f"{value} is not a finite number > 0.")
+    return value
+
+
+def predictor_needs_claimed_sets(predictor: Path | None, claimed_sets: str) -> None:
+    """`--predictor` does nothing unless `--claimed-sets predictor`: refuse it, do not ignore it."""
+    if predictor is not None and claimed_sets != "predictor":
+        raise SffauditError(
+            f"--predictor {predictor} is used only with --claimed-sets predictor; add that "
+            "option or drop --predictor."
+        )
 
 
 def notice(message: str) -> None:

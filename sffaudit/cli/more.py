@@ -18,17 +18,19 @@ from sffaudit.cli.app import (
     bench_app,
     echo_json,
     echo_table,
+    finite_positive,
     import_app,
     notice,
     require_extra,
 )
+from sffaudit.errors import SffauditError
 from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.progress import progress_bar, stage
 
 
 @bench_app.command("speed")
 def bench_speed(
-    steps: Annotated[int, typer.Option(help="Steps per measurement.")] = 2000,
+    steps: Annotated[int, typer.Option(min=1, help="Steps per measurement.")] = 2000,
     out: Annotated[Path, typer.Option("-o", "--out", help="Markdown output.")] = Path(
         "reports/bench/speed.md"
     ),
@@ -56,13 +58,13 @@ def bench_speed(
 
 @bench_app.command("table")
 def bench_table(
-    iterations: Annotated[int, typer.Option(help="Iterations (seeds) per cell.")] = 50,
-    steps: Annotated[int, typer.Option(help="Steps per run.")] = 5000,
+    iterations: Annotated[int, typer.Option(min=1, help="Iterations (seeds) per cell.")] = 50,
+    steps: Annotated[int, typer.Option(min=1, help="Steps per run.")] = 5000,
     policies: Annotated[str, typer.Option(help="Comma-separated policies.")] = ",".join(POLICIES),
     levels: Annotated[str, typer.Option(help="Comma-separated aggression levels.")] = ",".join(
         LEVELS
     ),
-    workers: Annotated[int, typer.Option(help="Local processes (0 = all cores).")] = 0,
+    workers: Annotated[int, typer.Option(min=0, help="Local processes (0 = all cores).")] = 0,
     backend: Annotated[
         Backend, typer.Option(help="Where runs execute (ray: pip install 'sffaudit[ray]').")
     ] = "local",
@@ -74,7 +76,8 @@ def bench_table(
         Path | None, typer.Option(help="Add an 'sff-predictor' row using this checkpoint.")
     ] = None,
     predictor_iterations: Annotated[
-        int | None, typer.Option(help="Iterations of the sff-predictor row (default: all).")
+        int | None,
+        typer.Option(min=1, help="Iterations of the sff-predictor row (default: all)."),
     ] = None,
 ) -> None:
     """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
@@ -82,6 +85,8 @@ def bench_table(
 
     if backend == "ray":
         require_extra("ray", "ray", "--backend ray")
+    if predictor is not None and not predictor.is_file():
+        raise SffauditError(f"--predictor {predictor}: no such checkpoint; train one first.")
     result = run_table(
         iterations=iterations,
         steps=steps,
@@ -103,9 +108,11 @@ def train_predictor(
     out: Annotated[Path, typer.Option("-o", "--out", help="Checkpoint path (.pt).")] = Path(
         "predictor.pt"
     ),
-    epochs: Annotated[int, typer.Option(help="Training epochs.")] = 4,
-    seed: Annotated[int, typer.Option(help="Training seed.")] = 0,
-    max_minutes: Annotated[float, typer.Option(help="Stop training after this long.")] = 9.0,
+    epochs: Annotated[int, typer.Option(min=1, help="Training epochs.")] = 4,
+    seed: Annotated[int, typer.Option(min=0, help="Training seed.")] = 0,
+    max_minutes: Annotated[
+        float, typer.Option(callback=finite_positive, help="Stop training after this long.")
+    ] = 9.0,
 ) -> None:
     """Train the learned claimed-set predictor from recordings."""
     from sffaudit.predictor.train import train_from_recordings

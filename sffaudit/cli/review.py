@@ -20,6 +20,7 @@ from sffaudit.cli.app import (
     echo_json,
     echo_table,
     first_run,
+    predictor_needs_claimed_sets,
     shipped_predictor,
 )
 from sffaudit.errors import SffauditError
@@ -102,6 +103,7 @@ def audit(
     from sffaudit.audit import AuditConfig
 
     out_dir = out if out is not None else Path("reports") / file.stem
+    predictor_needs_claimed_sets(predictor, claimed_sets)
     if claimed_sets == "predictor" and predictor is None:
         predictor = shipped_predictor()
     config = AuditConfig(

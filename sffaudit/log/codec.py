@@ -24,6 +24,7 @@ from sffaudit.errors import InvalidStateError, LogFormatError
 from sffaudit.log import wire
 from sffaudit.log.proto import sffaudit_pb2 as pb
 from sffaudit.log.types import ActorStates, Decision, Event, TrafficLights
+from sffaudit.log.validate import check_term_keys
 
 STATE_SCHEMA = "sffaudit.ActorStates"
 LIGHTS_SCHEMA = "sffaudit.TrafficLights"
@@ -247,7 +248,7 @@ def decode_lights(payloads: Sequence[bytes], what: str) -> dict[str, np.ndarray]
 def decode_decisions(payloads: Sequence[bytes], what: str) -> pd.DataFrame:
     """All `/ego/decision` payloads -> one row per decision (`DECISION_COLUMNS` plus one
     `term.<name>` column per terms key, NaN where a decision lacks that term)."""
-    fast = wire.scan_decisions(list(payloads))
+    fast = wire.scan_decisions(list(payloads), what)
     if fast is not None:
         return pd.DataFrame(fast)
     rows: dict[str, list[Any]] = {c: [] for c in DECISION_COLUMNS}
@@ -280,7 +281,9 @@ def decode_decisions(payloads: Sequence[bytes], what: str) -> pd.DataFrame:
             cols[c] = np.array(cols[c], dtype=np.float64)
     cols["policy"] = np.array(cols["policy"], dtype=object)
     cols["rationale"] = np.array(cols["rationale"], dtype=object)
-    for key in sorted({k for d in terms for k in d}):
+    keys = sorted({k for d in terms for k in d})
+    check_term_keys(len(keys), sum(len(d) for d in terms), len(terms), what)
+    for key in keys:
         cols[f"term.{key}"] = np.array([d.get(key, math.nan) for d in terms], dtype=np.float64)
     return pd.DataFrame(cols)
 

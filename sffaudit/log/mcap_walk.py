@@ -5,12 +5,20 @@ The same pass reads a complete file and one cut short by a hard kill: it opens e
 the file, so a truncated file yields every whole chunk before the cut (inside a chunk, one numba
 kernel walks the record headers: `mcap_scan`). Every length allocated for is bounded by the file
 size; a malformed record raises `LogFormatError` naming the file and the byte offset.
+
+Budget per file: all chunks together may inflate to at most `_MAX_RATIO` times the file size
+plus `_SLACK_BYTES` (our zstd logs inflate about 6x), the walk may take at most
+`_BASE_BUDGET_S` plus `_BUDGET_S_PER_MB` per MB of file (a 12 MB run takes about 0.5 s), and the
+chunks may hold at most `_MAX_SCHEMA_CHANNEL_RECORDS` schema and channel records (a log has a
+dozen); records of reserved opcode 0 are refused, others that are not schema, channel or
+message are skipped without a Python loop.
 """
 
 from __future__ import annotations
 
 import io
 import struct
+import time
 import zlib
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,7 +37,10 @@ MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 """The 8 bytes that open and close every MCAP file."""
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, record length
 _SLACK_BYTES = 16 << 20
-_MAX_RATIO = 64  # a chunk may inflate to at most this many times the file size (+ slack)
+_MAX_RATIO = 64  # the chunks may inflate to at most this many times the file size (+ slack)
+_BASE_BUDGET_S = 5.0
+_BUDGET_S_PER_MB = 1.0
+_MAX_SCHEMA_CHANNEL_RECORDS = 65_536
 
 
 @dataclass
@@ -46,6 +57,8 @@ class McapScan:
     chunks: int = 0
     complete: bool = False  # footer and closing magic read, summary present
     stop_offset: int = -1  # byte offset where the file ended early (-1: read to its end)
+    inflated_bytes: int = 0  # sum of the chunks' decompressed sizes so far
+    schema_channel_records: int = 0
 
 
 def _record(cls: Any, body: bytes) -> Any:
@@ -68,7 +81,8 @@ def _open_chunk(body: bytes, limit: int, where: str) -> bytes:
         raise LogFormatError(f"{where}: a chunk's data is shorter than it declares.")
     if size > limit:
         raise LogFormatError(
-            f"{where}: a chunk declares {size} bytes, more than the file can hold."
+            f"{where}: a chunk declares {size} bytes, more than the file's decompression "
+            "budget allows."
         )
     if compression == "zstd":
         try:
@@ -91,11 +105,24 @@ def _open_chunk(body: bytes, limit: int, where: str) -> bytes:
 def _walk_records(data: bytes, scan: McapScan, where: str) -> None:
     """Schema, Channel and Message records in `data` (a chunk's inside) -> `scan`, in order."""
     status, opcode, start, stop, channel = mcap_scan.chunk_records(data)
-    others = np.flatnonzero(opcode != Opcode.MESSAGE).tolist()
+    if np.any(opcode == 0):
+        raise LogFormatError(f"{where}: a chunk holds a record of opcode 0, which MCAP reserves.")
+    is_message = opcode == Opcode.MESSAGE
+    others = np.flatnonzero((opcode == Opcode.SCHEMA) | (opcode == Opcode.CHANNEL)).tolist()
+    scan.schema_channel_records += len(others)
+    if scan.schema_channel_records > _MAX_SCHEMA_CHANNEL_RECORDS:
+        raise LogFormatError(
+            f"{where}: the file holds more than {_MAX_SCHEMA_CHANNEL_RECORDS} schema and "
+            "channel records; it is not a recording."
+        )
     first = 0
-    for r in [*others, opcode.shape[0]]:  # runs of messages between the other records
-        if r > first:
-            _add_messages(data, scan, where, start[first:r], stop[first:r], channel[first:r])
+    for r in [*others, opcode.shape[0]]:  # runs of messages between schemas and channels
+        run = slice(first, r)
+        if r > first and is_message[run].all():
+            _add_messages(data, scan, where, start[run], stop[run], channel[run])
+        elif r > first and is_message[run].any():  # skip records of other opcodes
+            pick = np.flatnonzero(is_message[run]) + first
+            _add_messages(data, scan, where, start[pick], stop[pick], channel[pick])
         if r < opcode.shape[0]:
             body = data[int(start[r]) : int(stop[r])]
             if opcode[r] == Opcode.SCHEMA:
@@ -147,6 +174,8 @@ def scan_mcap(data: bytes, where: str) -> McapScan:
         raise LogFormatError(f"{where} is not an MCAP file (it does not start with MCAP magic).")
     scan = McapScan()
     limit = _MAX_RATIO * len(data) + _SLACK_BYTES
+    t0 = time.monotonic()
+    deadline = t0 + _BASE_BUDGET_S + _BUDGET_S_PER_MB * len(data) / 2**20
     pos, end = 8, len(data)
     in_summary = False
     while True:
@@ -162,8 +191,15 @@ def scan_mcap(data: bytes, where: str) -> McapScan:
         at = f"{where} (record at byte {pos})"
         try:
             if opcode == Opcode.CHUNK:
-                _walk_records(_open_chunk(body, limit, at), scan, at)
+                inner = _open_chunk(body, limit - scan.inflated_bytes, at)
+                scan.inflated_bytes += len(inner)
+                _walk_records(inner, scan, at)
                 scan.chunks += 1
+                if time.monotonic() > deadline:
+                    raise LogFormatError(
+                        f"{at}: reading the file takes longer than its budget of "
+                        f"{deadline - t0:.0f} s; it is not a recording of this size."
+                    )
             elif opcode == Opcode.HEADER:
                 scan.header = _record(Header, body)
             elif opcode == Opcode.METADATA:
@@ -190,6 +226,7 @@ def scan_mcap(data: bytes, where: str) -> McapScan:
                 return scan
         except LogFormatError:
             raise
-        except (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError) as exc:
+        except (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError,
+                OverflowError) as exc:  # a length past any index: OverflowError
             raise LogFormatError(f"{at}: the record is malformed ({exc}).") from None
         pos = stop

@@ -4,6 +4,8 @@ The file is read into memory once and walked record by record in file order (`mc
 file cut short by a hard kill up to its last whole chunk. Each channel's payloads are then
 decoded at once (`codec`).
 Every problem a user can meet raises a `LogFormatError` / `InputFileError` naming the file.
+Before anything is returned the whole log passes `validate` (types, ranges, indices, time,
+events, resource caps), so every consumer may trust what it gets.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.errors import InputFileError, LogFormatError, TruncatedLogError
-from sffaudit.log import codec
+from sffaudit.log import codec, validate
 from sffaudit.log.mcap_walk import McapScan, scan_mcap
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import SCHEMA_VERSION, LightState, RunMeta, StateSeries
@@ -32,7 +34,6 @@ from sffaudit.log.writer import (
     TOWN_ATTACHMENT,
 )
 
-_MAX_CELLS = 200_000_000  # T * N cap of the dense state arrays
 _EXPECTED_SCHEMA = {
     STATE_TOPIC: codec.STATE_SCHEMA,
     LIGHTS_TOPIC: codec.LIGHTS_SCHEMA,
@@ -140,10 +141,8 @@ def _meta(scan: McapScan, where: str, truncated: bool) -> RunMeta:
             f"{where} has log schema version {version!r} but this sffaudit reads version "
             f"{SCHEMA_VERSION}; re-record it or use the sffaudit version that wrote it."
         )
-    try:
-        return RunMeta.from_dict(d)
-    except TypeError as exc:
-        raise LogFormatError(f"{where}: the 'run' metadata lacks fields ({exc}).") from None
+    validate.check_meta(d, where)
+    return RunMeta.from_dict(d)
 
 
 def _road_map(scan: McapScan, where: str, truncated: bool) -> RoadMap:
@@ -234,8 +233,7 @@ def _state_series(cols: dict[str, np.ndarray], where: str) -> StateSeries:
             )
     ids, col = _unique_ints(cols["id"])
     n = ids.shape[0]
-    if t * n > _MAX_CELLS:
-        raise LogFormatError(f"{where}: /sim/state has {t} steps x {n} actors, too many to load.")
+    validate.check_state_size(t, n, col.shape[0], int(counts.max()) if t else 0, where)
     flat = np.repeat(np.arange(t) * n, counts) + col  # cell (row, col) of each value
     valid = np.zeros(t * n, dtype=bool)
     valid[flat] = True
@@ -314,16 +312,22 @@ def read(path: str | Path, *, allow_truncated: bool = True) -> RunLog:
         if payloads.get(LIGHTS_TOPIC)
         else None
     )
+    if light_cols is not None:
+        validate.check_lights(
+            light_cols["ids"], light_cols["states"], road_map.signal_junction.shape[0], where
+        )
     light_ids, lights = _lights(light_cols, states.steps, where)
     decisions = _decode(
         codec.decode_decisions, payloads.get(DECISION_TOPIC, []), f"{where} {DECISION_TOPIC}"
     )
     events = _decode(codec.decode_events, payloads.get(EVENTS_TOPIC, []), f"{where} {EVENTS_TOPIC}")
+    validate.check_states(states, road_map.n_lanes, where)
+    validate.check_decisions(decisions, states, where)
+    validate.check_events(events, states, where)
     end = None
     if RUN_END_METADATA in scan.metadata:
         end = json_record(scan.metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
-        if not isinstance(end, dict):
-            raise LogFormatError(f"{where}: the run_end metadata is not a JSON object.")
+        validate.check_run_end(end, where)
     return RunLog(
         path=path,
         sha256=hashlib.sha256(data).hexdigest(),

@@ -22,6 +22,8 @@ import numpy as np
 
 from sffaudit.errors import LogFormatError
 
+_BLOCK_CELLS = 1 << 21  # (points x segments) cells per block of `RoadMap.project`
+
 ROADMAP_FORMAT = "sffaudit.roadmap/1"
 
 # Turn codes of a lane.
@@ -157,9 +159,38 @@ class RoadMap:
         than `max_heading_error_rad` are skipped; lanes: optional (M,) int — restrict each point
         to that lane (-1 = any). Returns lane (M,) int32 (-1 if none qualifies), s (M,) [m],
         lateral offset d (M,) [m] (left of the lane positive), lane heading (M,) [rad].
-        Cost O(M * segments); use for queries, not per-step inner loops.
+        Cost O(M * segments) time, memory bounded (points go in blocks); use for queries, not
+        per-step inner loops.
         """
         xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+        m = xy.shape[0]
+        yaw = None if yaw_rad is None else np.broadcast_to(np.asarray(yaw_rad, float), (m,))
+        restrict = None if lanes is None else np.broadcast_to(np.asarray(lanes), (m,))
+        # Points in blocks so the (block, segments) temporaries stay near _BLOCK_CELLS cells
+        # (about 16 MB each) however many points come: a log of off-map actors asks for all.
+        block = max(1, _BLOCK_CELLS // max(1, self._segments["len"].shape[0]))
+        if m <= block:
+            return self._project_block(xy, yaw, max_heading_error_rad, restrict)
+        parts = [
+            self._project_block(
+                xy[i : i + block],
+                None if yaw is None else yaw[i : i + block],
+                max_heading_error_rad,
+                None if restrict is None else restrict[i : i + block],
+            )
+            for i in range(0, m, block)
+        ]
+        lane, s, lateral, heading = (np.concatenate(p) for p in zip(*parts, strict=True))
+        return lane.astype(np.int32), s, lateral, heading
+
+    def _project_block(
+        self,
+        xy: np.ndarray,
+        yaw_rad: np.ndarray | None,
+        max_heading_error_rad: float,
+        lanes: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """`project` of one block of points, xy (B, 2): every (point, segment) pair at once."""
         sg = self._segments
         rel = xy[:, None, :] - sg["a"][None, :, :]  # (M, Sg, 2)
         L2 = np.maximum(sg["len"] ** 2, 1e-12)

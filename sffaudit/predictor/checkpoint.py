@@ -1,5 +1,7 @@
 """Predictor checkpoints: `predictor.pt` (a plain torch state_dict) beside `predictor.json`
-(its configuration). Loading never unpickles code: `torch.load(weights_only=True)` only."""
+(its configuration). Loading never unpickles code: `torch.load(weights_only=True)` only.
+The configuration is checked before anything is allocated: NaN and Infinity refused, every size
+within the ranges of `ModelConfig` and `RasterConfig` (which bound memory)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ from typing import Any
 import torch
 
 from sffaudit.errors import CheckpointError
+from sffaudit.predictor.features import N_FEATURES
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig
 from sffaudit.predictor.raster import RasterConfig
 
@@ -41,15 +44,26 @@ def save_checkpoint(
     return path
 
 
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
 def _read_config(path: Path) -> tuple[ModelConfig, RasterConfig, dict[str, Any]]:
     cfg_file = config_path(path)
     try:
-        doc = json.loads(cfg_file.read_text())
-        if doc.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"format {doc.get('format')!r}")
+        doc = json.loads(cfg_file.read_text(), parse_constant=_refuse_constant)
+        if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {doc.get('format') if isinstance(doc, dict) else doc!r}")
         model_cfg = ModelConfig.from_dict(doc["model"])
         raster_cfg = RasterConfig(**{k: v for k, v in doc["raster"].items()
                                      if k in RasterConfig.__dataclass_fields__})
+        if model_cfg.in_channels != raster_cfg.n_channels:
+            raise ValueError(
+                f"model in_channels {model_cfg.in_channels} but the raster draws "
+                f"{raster_cfg.n_channels}"
+            )
+        if model_cfg.n_features != N_FEATURES:
+            raise ValueError(f"model n_features {model_cfg.n_features}, expected {N_FEATURES}")
     except FileNotFoundError:
         raise CheckpointError(
             f"{path}: its configuration {cfg_file.name} is missing; keep the .json written "

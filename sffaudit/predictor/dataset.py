@@ -260,6 +260,22 @@ def read_log(path: str | Path) -> LogLike:
     return read(path)
 
 
+def require_samples(
+    dataset: PredictorDataset, logs: Sequence[LogLike | str | Path], config: DatasetConfig
+) -> PredictorDataset:
+    """`dataset`, or `InputFileError` naming the recordings when it holds no sample (every
+    recording shorter than the label horizon, or without actors)."""
+    if len(dataset):
+        return dataset
+    names = ", ".join(str(p) if isinstance(p, (str, Path)) else "<RunLog>" for p in logs)
+    horizon_s = config.horizon * config.label_dt_s
+    raise InputFileError(
+        f"{names or 'no recordings'}: no samples (a sample needs an actor followed for "
+        f"{horizon_s:g} s, horizon {config.horizon} x {config.label_dt_s:g} s); give longer "
+        "recordings."
+    )
+
+
 def build_dataset(
     logs: Sequence[LogLike | str | Path],
     config: DatasetConfig | None = None,

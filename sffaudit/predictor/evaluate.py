@@ -23,6 +23,7 @@ from sffaudit.predictor.dataset import (
     DatasetConfig,
     PredictorDataset,
     build_dataset,
+    require_samples,
 )
 from sffaudit.predictor.model import ClaimPredictor, rollout
 
@@ -133,7 +134,8 @@ def evaluate_recordings(
     model, raster, _ = load_checkpoint(checkpoint)
     cfg = DatasetConfig(raster=raster, horizon=model.config.horizon,
                         label_dt_s=model.config.label_dt_s)
-    return evaluate_dataset(model, build_dataset(list(paths), cfg, seed=seed))
+    return evaluate_dataset(model, require_samples(build_dataset(list(paths), cfg, seed=seed),
+                                                   paths, cfg))
 
 
 def improvement_over(df: pd.DataFrame, baseline: str = "cv", metric: str = "minADE_3s"

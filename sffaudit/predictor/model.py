@@ -17,6 +17,16 @@ from torch.nn import functional
 
 from sffaudit.errors import ConfigError
 
+_SIZE_RANGES = {
+    "in_channels": (1, 64),
+    "raster_px": (8, 256),
+    "n_features": (1, 256),
+    "horizon": (1, 200),
+    "n_modes": (1, 32),
+    "conv_width": (1, 256),
+    "hidden": (1, 4096),
+}
+
 
 @dataclass(frozen=True)
 class ModelConfig:
@@ -35,9 +45,15 @@ class ModelConfig:
     accel_scale_mps2: float = 3.0
 
     def __post_init__(self) -> None:
-        if min(self.in_channels, self.raster_px, self.n_features, self.horizon, self.n_modes,
-               self.conv_width, self.hidden) < 1 or self.label_dt_s <= 0:
-            raise ConfigError("ModelConfig sizes must be positive integers and label_dt_s > 0.")
+        """Sizes are integers in ranges that bound the model's memory (`_SIZE_RANGES`)."""
+        for name, (lo, hi) in _SIZE_RANGES.items():
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi):
+                raise ConfigError(f"ModelConfig {name} is {v!r}, expected an integer {lo}..{hi}.")
+        for name, (lo, hi) in (("label_dt_s", (0.01, 10.0)), ("accel_scale_mps2", (0.01, 100.0))):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi):
+                raise ConfigError(f"ModelConfig {name} is {v!r}, expected a number {lo}..{hi}.")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -48,6 +48,11 @@ LIGHT_VALUE = {
 UNSIGNALISED_VALUE = 0.1
 
 
+MIN_CELL_M = 0.25  # finest world-grid cell [m]: the 466 m town then takes 3.6M cells
+MAX_GRID_CELLS = 1 << 24  # world-grid cells (16 B each: 268 MB)
+MAX_LANE_SAMPLES = 1 << 23  # (lane samples x lateral offsets) drawn at once (~45 B each)
+
+
 @dataclass(frozen=True)
 class RasterConfig:
     """Crop geometry. size_px: crop side [pixels]; res_m: metres per crop pixel;
@@ -65,9 +70,32 @@ class RasterConfig:
     speed_scale_mps: float = 20.0
 
     def __post_init__(self) -> None:
-        if self.size_px < 8 or self.res_m <= 0 or not 0 <= self.origin_col_px < self.size_px:
+        """Ranges that bound memory: the world grid has (map extent / cell)^2 cells, so a cell
+        (res_m / static_oversample) below `MIN_CELL_M` is refused before anything is drawn."""
+        ints = {"size_px": (8, 256), "static_oversample": (1, 8)}
+        for name, (lo, hi) in ints.items():
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi):
+                raise ConfigError(f"RasterConfig {name} is {v!r}, expected an integer {lo}..{hi}.")
+        if not (isinstance(self.origin_col_px, int) and 0 <= self.origin_col_px < self.size_px):
             raise ConfigError(
-                "RasterConfig needs size_px >= 8, res_m > 0 and 0 <= origin_col_px < size_px."
+                f"RasterConfig origin_col_px is {self.origin_col_px!r}, expected 0 <= it < size_px."
+            )
+        floats = {
+            "res_m": (0.05, 5.0),
+            "centre_half_width_m": (0.01, 5.0),
+            "stop_depth_m": (0.01, 20.0),
+            "speed_scale_mps": (0.1, 200.0),
+        }
+        for name, (lo, hi) in floats.items():
+            v = getattr(self, name)
+            ok = isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi
+            if not ok:  # NaN fails the comparison too
+                raise ConfigError(f"RasterConfig {name} is {v!r}, expected a number {lo}..{hi}.")
+        if self.res_m / self.static_oversample < MIN_CELL_M:
+            raise ConfigError(
+                f"RasterConfig res_m / static_oversample is {self.res_m / self.static_oversample:g}"
+                f" m, expected >= {MIN_CELL_M} m (a finer world grid does not fit in memory)."
             )
 
     @property
@@ -137,9 +165,18 @@ def build_static_layers(road_map: RoadMap, config: RasterConfig | None = None) -
     hi = road_map.points.max(axis=0) + pad
     cols = int(np.ceil((hi[0] - lo[0]) / cell))
     rows = int(np.ceil((hi[1] - lo[1]) / cell))
+    ds = cell / 2
+    samples = float(np.sum(np.floor(road_map.lane_length_m / ds) + 2)) * (
+        2 * np.ceil(float(np.max(road_map.width_m)) / 2 / ds) + 1
+    )
+    if rows * cols > MAX_GRID_CELLS or samples > MAX_LANE_SAMPLES:
+        raise ConfigError(
+            f"The map '{road_map.name}' ({hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m) needs "
+            f"{rows * cols} world-grid cells and {samples:.0f} lane samples at {cell:g} m, more "
+            f"than {MAX_GRID_CELLS} and {MAX_LANE_SAMPLES}; use a coarser raster (res_m)."
+        )
     grid = np.zeros((rows * cols + 1, 4), dtype=np.float32)
 
-    ds = cell / 2
     lane, x, y, heading = _resample_lanes(road_map, ds)
     half_w = road_map.width_m[lane] / 2
     n_off = int(np.ceil(float(half_w.max()) / ds))

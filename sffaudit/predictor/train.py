@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Sequence
@@ -15,7 +16,12 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from sffaudit.errors import ConfigError
 from sffaudit.predictor.checkpoint import save_checkpoint
-from sffaudit.predictor.dataset import DatasetConfig, PredictorDataset, build_dataset
+from sffaudit.predictor.dataset import (
+    DatasetConfig,
+    PredictorDataset,
+    build_dataset,
+    require_samples,
+)
 from sffaudit.predictor.features import N_FEATURES
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig, predictor_loss
 from sffaudit.predictor.raster import RasterConfig
@@ -47,9 +53,11 @@ class TrainConfig:
     class_weight: float = 0.5
 
     def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.max_minutes <= 0:
-            raise ConfigError("TrainConfig needs epochs >= 1, batch_size >= 1, lr > 0, "
-                              "max_minutes > 0.")
+        finite = all(math.isfinite(v) for v in (self.lr, self.max_minutes, self.weight_decay))
+        if (not finite or self.epochs < 1 or self.batch_size < 1 or self.lr <= 0
+                or self.max_minutes <= 0 or self.seed < 0):
+            raise ConfigError("TrainConfig needs epochs >= 1, batch_size >= 1, seed >= 0, and "
+                              "finite lr > 0 and max_minutes > 0.")
 
 
 def model_config_for(dataset: PredictorDataset, **overrides: Any) -> ModelConfig:
@@ -152,9 +160,9 @@ def train_from_recordings(
     dataset build rate [samples/s], and the checkpoint path."""
     dcfg = dataset_config or DEFAULT_DATASET
     t0 = time.monotonic()
-    dataset = build_dataset(list(paths), dcfg, seed=seed)
-    t_data = time.monotonic() - t0
     tcfg = TrainConfig(epochs=epochs, seed=seed, max_minutes=max_minutes)
+    dataset = require_samples(build_dataset(list(paths), dcfg, seed=seed), paths, dcfg)
+    t_data = time.monotonic() - t0
     mcfg = model_config_for(dataset, **(DEFAULT_MODEL if model_overrides is None
                                         else model_overrides))
     model, history = train(dataset, mcfg, config=tcfg, progress=progress)

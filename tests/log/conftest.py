@@ -23,10 +23,22 @@ from sffaudit.log import (
 from sffaudit.log.writer import RunWriter
 
 DT_S = 0.05
+SEDAN_SPEC = {
+    "kind": 0,
+    "name": "sedan",
+    "length_m": 4.5,
+    "width_m": 1.9,
+    "wheelbase_m": 2.7,
+    "max_accel_mps2": 3.0,
+    "comfort_brake_mps2": 3.0,
+    "max_brake_mps2": 8.0,
+    "max_steer_rad": 0.6,
+}
 
 
 def make_road_map() -> RoadMap:
-    """Two parallel 100 m lanes (0 -> 1 neighbours) and one junction connector with a light."""
+    """Two parallel 100 m lanes (0 -> 1 neighbours) and one junction connector;
+    two signal groups (one stop line on each lane), as the synthetic runs switch two lights."""
     points = np.array(
         [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0], [0.0, 3.5], [100.0, 3.5], [100.0, 0.0], [110.0, 5]]
     )
@@ -41,10 +53,10 @@ def make_road_map() -> RoadMap:
         succ=np.array([2], dtype=np.int32),
         junction=np.array([-1, -1, 0], dtype=np.int32),
         turn=np.array([0, 0, 2], dtype=np.int8),
-        stop_lane=np.array([0], dtype=np.int32),
-        stop_s=np.array([98.0]),
-        stop_signal=np.array([0], dtype=np.int32),
-        signal_junction=np.array([0], dtype=np.int32),
+        stop_lane=np.array([0, 1], dtype=np.int32),
+        stop_s=np.array([98.0, 98.0]),
+        stop_signal=np.array([0, 1], dtype=np.int32),
+        signal_junction=np.array([0, 0], dtype=np.int32),
         junction_center=np.array([[105.0, 2.0]]),
         junction_radius_m=np.array([12.0]),
         name="two-lane",
@@ -62,7 +74,7 @@ def make_meta(steps: int = 100, seed: int = 7) -> RunMeta:
         policy_params={"margin_m": 0.5},
         scenario={"name": "test-town", "aggression": "high", "n_npc": 3},
         ego_id=0,
-        vehicle_specs={"0": {"kind": 0, "name": "sedan", "length_m": 4.5}},
+        vehicle_specs={"0": SEDAN_SPEC},
         package_versions={"numpy": np.__version__},
         git_commit="0" * 40,
     )
@@ -141,9 +153,11 @@ def synthetic_run(n_steps: int, n_actors: int, seed: int = 0) -> SyntheticRun:
         )
         evs = []
         if k % 10 == 3:
-            evs.append(Event(k, k * DT_S, EventKind.COLLISION, 0, int(ids[1]), 1.5, -2.0, "a"))
+            others = np.sort(ids[alive][ids[alive] != 0])  # an actor alive at step k
+            other = int(others[0]) if others.size else -1
+            evs.append(Event(k, k * DT_S, EventKind.COLLISION, 0, other, 1.5, -2.0, "a"))
         if k % 25 == 0:
-            evs.append(Event(k, k * DT_S, EventKind.ARRIVAL, int(ids[-1])))
+            evs.append(Event(k, k * DT_S, EventKind.ARRIVAL, int(ids[alive][-1])))
         events.append(evs)
     return SyntheticRun(states, lights, decisions, events)
 

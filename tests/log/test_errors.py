@@ -153,7 +153,7 @@ def test_corrupt_chunk_fails_crc(tmp_path: Path, small_run: SyntheticRun) -> Non
         ("version", lambda run: {"meta_json": _meta_with(schema_version=99)}, "schema version 99"),
         ("badjson", lambda run: {"meta_json": "{not json"}, "not valid JSON"),
         ("nanjson", lambda run: {"meta_json": '{"seed": NaN}'}, "not valid JSON"),
-        ("fields", lambda run: {"meta_json": json.dumps({"schema_version": 1})}, "lacks fields"),
+        ("fields", lambda run: {"meta_json": json.dumps({"schema_version": 1})}, "lacks field"),
         ("town", lambda run: {"town": b"[1, 2"}, "town.json"),
         ("townshape", lambda run: {"town": b'{"format": "x"}'}, "road map is malformed"),
         ("nostate", lambda run: {}, "no /sim/state channel"),

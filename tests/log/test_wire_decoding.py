@@ -32,7 +32,7 @@ def protobuf_states(payloads: list[bytes]) -> dict[str, np.ndarray]:
 
 def protobuf_decisions(payloads: list[bytes]) -> pd.DataFrame:
     saved = wire.scan_decisions
-    wire.scan_decisions = lambda p: None
+    wire.scan_decisions = lambda p, what="": None
     try:
         return codec.decode_decisions(payloads, "test")
     finally:

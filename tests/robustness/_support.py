@@ -36,6 +36,17 @@ PYTHON = sys.executable
 MAX_WALL_S = 60.0
 MAX_PEAK_MB = 200.0  # traced peak of one reader call on a file that declares a huge length
 DT_S = 0.05
+SEDAN_SPEC = {
+    "kind": 0,
+    "name": "sedan",
+    "length_m": 4.5,
+    "width_m": 1.9,
+    "wheelbase_m": 2.7,
+    "max_accel_mps2": 3.0,
+    "comfort_brake_mps2": 3.0,
+    "max_brake_mps2": 8.0,
+    "max_steer_rad": 0.6,
+}
 
 FUZZ = settings(
     derandomize=True,
@@ -84,7 +95,7 @@ def run_meta(steps: int) -> RunMeta:
         policy_params={},
         scenario={"name": "robustness", "aggression": "no", "n_npc": 3},
         ego_id=0,
-        vehicle_specs={"0": {"kind": 0, "name": "sedan", "length_m": 4.5}},
+        vehicle_specs={"0": SEDAN_SPEC},
         package_versions={"numpy": np.__version__},
         git_commit="0" * 40,
     )

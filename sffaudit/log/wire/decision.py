@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from sffaudit.log.types import Decision
+from sffaudit.log.validate import check_term_keys
 from sffaudit.log.wire.primitives import (
     INT64_MAX,
     INT64_MIN,
@@ -317,11 +318,14 @@ _DECISION_DOUBLES = (
 _FORCE_COLUMNS = ("force_px", "force_py", "force_yaw", "force_v")
 
 
-def scan_decisions(payloads: list[bytes]) -> dict[str, np.ndarray] | None:
+def scan_decisions(
+    payloads: list[bytes], what: str = "/ego/decision"
+) -> dict[str, np.ndarray] | None:
     """Decision payloads -> the columns of `codec.decode_decisions` (`term.<name>` columns
     last, sorted by name, NaN where a decision lacks the term), or None when a message holds
     anything but the fields of sffaudit.Decision or a string is not UTF-8 (the caller then
-    parses with protobuf, which either reads it or names the error)."""
+    parses with protobuf, which either reads it or names the error). More distinct term names
+    than `validate.check_term_keys` allows raise `LogFormatError` naming `what`."""
     if not LITTLE_ENDIAN:
         return None
     data = b"".join(payloads)
@@ -336,7 +340,7 @@ def scan_decisions(payloads: list[bytes]) -> dict[str, np.ndarray] | None:
     try:
         policy = _strings(data, strings[:, 0], strings[:, 1])
         rationale = _strings(data, strings[:, 2], strings[:, 3])
-        terms = _terms(data, buf, len(payloads), e_msg, e_key, e_hash, e_value)
+        terms = _terms(data, buf, len(payloads), e_msg, e_key, e_hash, e_value, what)
     except UnicodeDecodeError:
         return None
     if terms is None:
@@ -377,12 +381,14 @@ def _terms(
     e_key: np.ndarray,
     e_hash: np.ndarray,
     e_value: np.ndarray,
+    what: str,
 ) -> dict[str, np.ndarray] | None:
     """`term.<name>` columns (T,) from the terms entries, grouped by key hash; None when two
     keys share a hash (the caller falls back)."""
     if e_msg.shape[0] == 0:
         return {}
     _, first, group = np.unique(e_hash, return_index=True, return_inverse=True)
+    check_term_keys(first.shape[0], e_msg.shape[0], t, what)
     if not _same_keys(buf, e_key, group, first):
         return None
     names = [data[a : a + n].decode("utf-8") for a, n in e_key[first].tolist()]

@@ -1,0 +1,151 @@
+"""The hostile corpus of issue 18 against the log reader: crafted metadata and tables are
+refused in one line naming the file, the field and the value (no misleading success); bombs end
+in a clear error or complete, each in under 10 s and 500 MB (peak RSS of a child process);
+a log of off-map actors projects in bounded memory."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sffaudit.errors import LogFormatError
+from sffaudit.log import read
+
+from . import _hostile
+from ._support import PYTHON, ROOT, check_message, traced_peak_mb
+
+METADATA = _hostile.crafted_metadata()
+TABLES = _hostile.crafted_tables()
+MAX_S = 10.0
+MAX_RSS_MB = 500.0
+
+
+def _refused(name: str, data: bytes, tmp_path: Path) -> str:
+    path = tmp_path / name
+    path.write_bytes(data)
+    with pytest.raises(LogFormatError) as exc:
+        read(path)
+    check_message(exc.value, path)
+    return str(exc.value)
+
+
+def test_the_unchanged_parts_read(tmp_path: Path) -> None:
+    """The base the corpus changes is valid, so every refusal below is caused by its change."""
+    path = tmp_path / "base.mcap"
+    path.write_bytes(_hostile.parts().build())
+    run = read(path)
+    assert run.states.n_steps == 20 and run.complete and run.interrupted is False
+    assert len(run.events) == 0 and run.lights.shape == (20, 1)
+
+
+@pytest.mark.parametrize("name", sorted(METADATA))
+def test_crafted_metadata_refused(name: str, tmp_path: Path) -> None:
+    message = _refused(name, METADATA[name], tmp_path)
+    if name.startswith("meta_") and name != "meta_nan_dt.mcap":
+        assert "run metadata" in message, message
+
+
+@pytest.mark.parametrize("name", sorted(TABLES))
+def test_crafted_tables_refused(name: str, tmp_path: Path) -> None:
+    message = _refused(name, TABLES[name], tmp_path)
+    topic = {"event": "/sim/events", "light": "/sim/lights", "decision": "/ego/decision"}.get(
+        name.split("_")[0], "/sim/state"
+    )
+    assert topic in message and " is " in message, message
+
+
+def test_named_field_and_value(tmp_path: Path) -> None:
+    message = _refused("dt.mcap", METADATA["meta_dt_zero.mcap"], tmp_path)
+    assert "'dt_s' is 0," in message
+    message = _refused("lane.mcap", TABLES["lane_99999.mcap"], tmp_path)
+    assert "lane at step 3 is 99999" in message
+    message = _refused("event.mcap", TABLES["event_step_1e12.mcap"], tmp_path)
+    assert str(10**12) in message
+
+
+# ============================================================================ bombs
+def _children(paths: dict[str, Path], code: str) -> dict[str, tuple[int, float, float, str]]:
+    """Run `code` (with PATH set to each file) in one child per file, two at a time; returns
+    name -> (exit code, wall s, peak RSS MB, stderr)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out: dict[str, tuple[int, float, float, str]] = {}
+    todo = list(paths.items())
+    running: dict[int, tuple[str, subprocess.Popen[bytes], float]] = {}
+    while todo or running:
+        while todo and len(running) < 2:
+            name, path = todo.pop(0)
+            proc = subprocess.Popen(
+                [PYTHON, "-c", code.replace("PATH", repr(str(path)))], cwd=ROOT, env=env,
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            )
+            running[proc.pid] = (name, proc, time.monotonic())
+        pid, status, usage = os.wait4(-1, 0)
+        if pid not in running:
+            continue
+        name, proc, t0 = running.pop(pid)
+        assert proc.stderr is not None
+        err = proc.stderr.read().decode()
+        out[name] = (os.waitstatus_to_exitcode(status), time.monotonic() - t0,
+                     usage.ru_maxrss / 1024, err)
+    return out
+
+
+# The child reads the log after importing the package (whose import and kernel load are not
+# the input's cost): the time is measured inside, from before the read to its end, as CPU time
+# (on a machine shared by many jobs the wall clock measures the neighbours).
+READ_CODE = (
+    "import sys, time\n"
+    "from sffaudit.errors import SffauditError\n"
+    "from sffaudit.log import read\n"
+    "t0 = time.process_time()\n"
+    "try:\n"
+    "    read(PATH)\n"
+    "    code = 0\n"
+    "except SffauditError as exc:\n"
+    "    print(exc, file=sys.stderr)\n"
+    "    code = 2\n"
+    "print(f'elapsed {time.process_time() - t0:.3f}', file=sys.stderr)\n"
+    "sys.exit(code)\n"
+)
+
+
+def test_bombs_end_fast_in_bounded_memory() -> None:
+    bombs = _hostile.bombs()
+    bombs["bomb_zero_chunk_12mb.mcap"] = _hostile.zero_chunk_log(12 << 20)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for name, data in bombs.items():
+            paths[name] = Path(tmp) / name
+            paths[name].write_bytes(data)
+        results = _children(paths, READ_CODE)
+    for name, (code, _wall, rss_mb, err) in results.items():
+        lines = err.strip().splitlines()
+        elapsed = float(lines[-1].split()[-1])
+        assert "Traceback" not in err, (name, err)
+        assert elapsed < MAX_S and rss_mb < MAX_RSS_MB, (name, elapsed, rss_mb)
+        # every bomb here lies about a size a real log never reaches: refused, not "read"
+        assert code == 2 and len(lines) == 2 and str(paths[name]) in lines[0], (name, err)
+
+
+def test_off_map_projection_is_chunked() -> None:
+    """20,000 points off the sample town's map: the same answer as one point at a time
+    (blocks do not change results) in a bounded peak (the old (M, segments, 2) arrays of this
+    call took over 2 GB)."""
+    m = read(ROOT / "recordings" / "sample.mcap").road_map
+    n_segments = int(m.points.shape[0] - m.n_lanes)
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-1000, 1000, (20_000, 2))
+    yaw = rng.uniform(-np.pi, np.pi, 20_000)
+    peak = traced_peak_mb(lambda: m.project(xy, yaw))
+    lane, s, d, heading = m.project(xy, yaw)
+    for i in rng.integers(0, 20_000, 30):
+        one = m.project(xy[i : i + 1], yaw[i : i + 1])
+        assert (one[0][0], one[1][0], one[2][0], one[3][0]) == (lane[i], s[i], d[i], heading[i])
+    unchunked_mb = 20_000 * n_segments * 2 * 8 / 2**20  # one of its (M, segments, 2) arrays
+    assert unchunked_mb > 1000 and peak < 250, (peak, unchunked_mb)
