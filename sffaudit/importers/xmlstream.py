@@ -34,11 +34,14 @@ class XmlLimits:
     """Bounds on what one file may ask of the reader.
 
     chunk_bytes: bytes fed to the parser at a time; max_token_bytes: the longest stretch of
-    input without a completed element start/end (one tag with its attributes, or one comment).
+    input without a completed element start/end (one tag with its attributes, or one comment);
+    max_depth: the deepest element nesting (SUMO files nest 3-4 deep; expat keeps every open
+    element, so 20 million nested ones in a 58 KB gzip took 2.7 GB before this bound).
     """
 
     chunk_bytes: int = 1 << 16
     max_token_bytes: int = 4 << 20
+    max_depth: int = 256
 
     def __post_init__(self) -> None:
         if self.chunk_bytes <= 0 or self.max_token_bytes < self.chunk_bytes:
@@ -83,6 +86,7 @@ def iter_xml(
     parser = expat.ParserCreate()
     parser.buffer_text = False
     last_event_byte = [0]
+    depth = [0]
 
     def refuse_doctype(*_args: object) -> None:
         raise _RefusedError(
@@ -94,11 +98,15 @@ def iter_xml(
 
     def start(tag: str, attrs: dict[str, str]) -> None:
         last_event_byte[0] = parser.CurrentByteIndex
+        depth[0] += 1
+        if depth[0] > limits.max_depth:
+            raise _RefusedError(f"it nests elements more than {limits.max_depth} deep")
         if tag in tags:
             pending.append(("start", tag, attrs))
 
     def end(tag: str) -> None:
         last_event_byte[0] = parser.CurrentByteIndex
+        depth[0] -= 1
         if tag in tags:
             pending.append(("end", tag, None))
 
