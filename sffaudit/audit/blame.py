@@ -73,37 +73,57 @@ def _geometric_fault(series: StateSeries, row: int, col_a: int, col_b: int, cls:
     return [col_a] if toward_a >= toward_b else [col_b]
 
 
+class _PairRows:
+    """The pair-step table grouped once by ordered pair: row numbers of each (a_id, b_id),
+    ascending by step, and the columns blame reads as numpy arrays (one pass over the table;
+    each lookup then costs the pair's own rows, not the whole table's: a pile-up of 51 actors
+    has 1,275 colliding pairs)."""
+
+    def __init__(self, pairs: pd.DataFrame) -> None:
+        self.empty = pairs.empty
+        self.rows: dict[tuple[int, int], np.ndarray] = {}
+        self.cols: dict[str, np.ndarray] = {}
+        if self.empty:
+            return
+        for name in ("step", "margin_a", "margin_b", "violation_a", "violation_b"):
+            if name in pairs:
+                self.cols[name] = pairs[name].to_numpy()
+        a, b = pairs["a_id"].to_numpy(), pairs["b_id"].to_numpy()
+        order = np.lexsort((self.cols["step"], b, a))
+        a, b = a[order], b[order]
+        first = np.flatnonzero(np.concatenate(([True], (a[1:] != a[:-1]) | (b[1:] != b[:-1]))))
+        stops = np.append(first[1:], order.shape[0])
+        for i, j in zip(first.tolist(), stops.tolist(), strict=True):
+            self.rows[(int(a[i]), int(b[i]))] = order[i:j]
+
+
 def _first_violation(
-    pairs: pd.DataFrame, actor: int, other: int, lo: int, hi: int, tol: float
+    table: _PairRows, actor: int, other: int, lo: int, hi: int, tol: float
 ) -> Violation:
     """First step in [lo, hi] where `actor` violated its constraint against `other` (the
     `violation_a` / `violation_b` columns of `sff_replay.mark_violations`; without them, a
     margin below -tol); min_margin over the window's steps."""
-    if pairs.empty:
+    if table.empty:
         return Violation(first_step=None, min_margin=0.0, steps=0)
-    a_is = (pairs["a_id"] == actor) & (pairs["b_id"] == other)
-    b_is = (pairs["b_id"] == actor) & (pairs["a_id"] == other)
-    win = (pairs["step"] >= lo) & (pairs["step"] <= hi)
-    parts = []
-    for mask, side in ((a_is, "a"), (b_is, "b")):
-        part = pairs.loc[mask & win, ["step", f"margin_{side}"]].rename(
-            columns={f"margin_{side}": "m"}
-        )
-        flag = f"violation_{side}"
-        part["bad"] = (
-            pairs.loc[mask & win, flag].astype(bool) if flag in pairs else part["m"] < -tol
-        )
-        parts.append(part)
-    margins = pd.concat(parts).sort_values("step")
-    bad = margins[margins["bad"]]
-    if bad.empty:
-        return Violation(
-            first_step=None,
-            min_margin=float(margins["m"].min()) if len(margins) else 0.0,
-            steps=0,
-        )
+    steps, margins, bads = [], [], []
+    for key, side in (((actor, other), "a"), ((other, actor), "b")):
+        rows = table.rows.get(key)
+        if rows is None:
+            continue
+        step = table.cols["step"][rows]
+        rows = rows[(step >= lo) & (step <= hi)]
+        m = table.cols[f"margin_{side}"][rows].astype(np.float64)
+        flag = table.cols.get(f"violation_{side}")
+        steps.append(table.cols["step"][rows])
+        margins.append(m)
+        bads.append(flag[rows].astype(bool) if flag is not None else m < -tol)
+    step = np.concatenate(steps) if steps else np.zeros(0, dtype=np.int64)
+    m = np.concatenate(margins) if margins else np.zeros(0)
+    bad = np.concatenate(bads) if bads else np.zeros(0, dtype=bool)
+    if not bad.any():
+        return Violation(first_step=None, min_margin=float(m.min()) if m.size else 0.0, steps=0)
     return Violation(
-        first_step=int(bad["step"].iloc[0]), min_margin=float(bad["m"].min()), steps=int(len(bad))
+        first_step=int(step[bad].min()), min_margin=float(m[bad].min()), steps=int(bad.sum())
     )
 
 
@@ -121,14 +141,18 @@ def blame(
     """Each collision with its blame verdict filled in (from step, row, a_id, b_id)."""
     window = int(round(window_s / dt_s))
     tie = int(round(tie_s / dt_s))
+    table = _PairRows(pairs)
+    red_steps = np.array([e.step for e in events if e.kind == "red_light"], dtype=np.int64)
+    red_actors = np.array([e.actor for e in events if e.kind == "red_light"], dtype=np.int64)
     out = []
     for c in collisions:
         a_id, b_id, step, row = c.a_id, c.b_id, c.step, c.row
         ca, cb = series.column(a_id), series.column(b_id)
         cls = geometric_class(series, row, ca, cb)
-        va = _first_violation(pairs, a_id, b_id, step - window, step, tol)
-        vb = _first_violation(pairs, b_id, a_id, step - window, step, tol)
-        red = {e.actor for e in events if e.kind == "red_light" and step - window <= e.step <= step}
+        va = _first_violation(table, a_id, b_id, step - window, step, tol)
+        vb = _first_violation(table, b_id, a_id, step - window, step, tol)
+        in_window = (red_steps >= step - window) & (red_steps <= step)
+        red = {int(x) for x in red_actors[in_window]}
         basis, at_fault = "", []
         fa, fb = va.first_step, vb.first_step
         if fa is not None or fb is not None:

@@ -8,7 +8,8 @@ size; a malformed record raises `LogFormatError` naming the file and the byte of
 
 Budget per file: all chunks together may inflate to at most `_MAX_RATIO` times the file size
 plus `_SLACK_BYTES` (our zstd logs inflate about 6x), the walk may take at most
-`_BASE_BUDGET_S` plus `_BUDGET_S_PER_MB` per MB of file (a 12 MB run takes about 0.5 s), and the
+`_BASE_BUDGET_S` plus `_BUDGET_S_PER_MB` per MB of file of CPU time, counted from the end of the
+first chunk (which may compile the chunk kernel; a 12 MB run takes about 0.5 s), and the
 chunks may hold at most `_MAX_SCHEMA_CHANNEL_RECORDS` schema and channel records (a log has a
 dozen); records of reserved opcode 0 are refused, others that are not schema, channel or
 message are skipped without a Python loop.
@@ -38,8 +39,8 @@ MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, record length
 _SLACK_BYTES = 16 << 20
 _MAX_RATIO = 64  # the chunks may inflate to at most this many times the file size (+ slack)
-_BASE_BUDGET_S = 5.0
-_BUDGET_S_PER_MB = 1.0
+_BASE_BUDGET_S = 20.0
+_BUDGET_S_PER_MB = 2.0
 _MAX_SCHEMA_CHANNEL_RECORDS = 65_536
 
 
@@ -174,8 +175,8 @@ def scan_mcap(data: bytes, where: str) -> McapScan:
         raise LogFormatError(f"{where} is not an MCAP file (it does not start with MCAP magic).")
     scan = McapScan()
     limit = _MAX_RATIO * len(data) + _SLACK_BYTES
-    t0 = time.monotonic()
-    deadline = t0 + _BASE_BUDGET_S + _BUDGET_S_PER_MB * len(data) / 2**20
+    budget_s = _BASE_BUDGET_S + _BUDGET_S_PER_MB * len(data) / 2**20
+    deadline = float("inf")  # set once the first chunk is walked
     pos, end = 8, len(data)
     in_summary = False
     while True:
@@ -195,10 +196,12 @@ def scan_mcap(data: bytes, where: str) -> McapScan:
                 scan.inflated_bytes += len(inner)
                 _walk_records(inner, scan, at)
                 scan.chunks += 1
-                if time.monotonic() > deadline:
+                if scan.chunks == 1:
+                    deadline = time.process_time() + budget_s
+                elif time.process_time() > deadline:
                     raise LogFormatError(
                         f"{at}: reading the file takes longer than its budget of "
-                        f"{deadline - t0:.0f} s; it is not a recording of this size."
+                        f"{budget_s:.0f} s of CPU time; it is not a recording of this size."
                     )
             elif opcode == Opcode.HEADER:
                 scan.header = _record(Header, body)

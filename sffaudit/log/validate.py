@@ -145,7 +145,9 @@ def _first_bad(where: str, field: str, values: np.ndarray, bad: np.ndarray, expe
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         at = f" at step {int(steps[i])}" if steps is not None else ""
-        raise _bad(where, f"{field}{at}", values[i].item(), expected)
+        value = values[i]
+        raise _bad(where, f"{field}{at}", value.item() if hasattr(value, "item") else value,
+                   expected)
 
 
 def check_states(s: StateSeries, n_lanes: int, where: str) -> None:
@@ -186,10 +188,10 @@ def check_decisions(decisions: pd.DataFrame, s: StateSeries, where: str) -> None
     steps = decisions["step"].to_numpy()
     t_s = decisions["t_s"].to_numpy()
     _first_bad(where, "/ego/decision step", steps, ~np.isin(steps, s.steps),
-               "a step of /sim/state", steps)
+               "a step of /sim/state")
     if steps.shape[0] > 1:
         back = np.concatenate(([False], np.diff(steps) <= 0))
-        _first_bad(where, "/ego/decision step", steps, back, "a step after the one before", steps)
+        _first_bad(where, "/ego/decision step", steps, back, "a step after the one before")
     _first_bad(where, "/ego/decision t_s", t_s, ~np.isfinite(t_s), "a finite time [s]", steps)
     for c in ("nominal_accel_mps2", "nominal_steer_rad", "accel_mps2", "steer_rad"):
         a = decisions[c].to_numpy(dtype=np.float64)

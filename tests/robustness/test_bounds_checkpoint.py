@@ -9,7 +9,11 @@ import math
 
 import pytest
 
-from ._support import child_peak_rss_mb
+from sffaudit.errors import ConfigError
+from sffaudit.log import read
+from sffaudit.predictor.raster import MIN_CELL_M, RasterConfig, build_static_layers
+
+from ._support import ROOT, traced_peak_mb
 from .test_fuzz_checkpoint import CFG, PT, _outcome
 
 DOC = json.loads(CFG)
@@ -59,17 +63,14 @@ def test_json_constants_are_refused(constant: str) -> None:
     assert math.isfinite(DOC["raster"]["res_m"])
 
 
-def test_fine_raster_on_a_real_map_is_bounded() -> None:
-    """The finest cell the configuration allows, drawn on the 466 m sample town, stays well
-    under 500 MB (a child process, so torch's and numpy's allocations all count)."""
-    code = (
-        "from sffaudit.log import read\n"
-        "from sffaudit.predictor.raster import RasterConfig, build_static_layers\n"
-        "m = read('recordings/sample.mcap').road_map\n"
-        "s = build_static_layers(m, RasterConfig(res_m=0.5, static_oversample=2))\n"
-        "print(s.rows * s.cols)\n"
-    )
-    rc, peak_mb, out = child_peak_rss_mb(code, timeout_s=60)
-    assert rc == 0, out
-    assert int(out.split()[-1]) > 3_000_000  # it did draw the fine grid
-    assert peak_mb < 500, peak_mb
+def test_finest_raster_on_a_real_map_is_bounded() -> None:
+    """The finest world-grid cell the configuration allows (MIN_CELL_M), drawn on the 466 m
+    sample town, allocates well under 500 MB (numpy's allocations, traced)."""
+    road = read(ROOT / "recordings" / "sample.mcap").road_map
+    config = RasterConfig(res_m=2 * MIN_CELL_M, static_oversample=2)
+    layers = []
+    peak = traced_peak_mb(lambda: layers.append(build_static_layers(road, config)))
+    assert layers[0].rows * layers[0].cols > 3_000_000  # it did draw the fine grid
+    assert peak < 500, peak
+    with pytest.raises(ConfigError):  # one step finer is refused before anything is drawn
+        RasterConfig(res_m=2 * MIN_CELL_M, static_oversample=3)

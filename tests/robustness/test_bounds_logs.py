@@ -123,6 +123,8 @@ def test_bombs_end_fast_in_bounded_memory() -> None:
         for name, data in bombs.items():
             paths[name] = Path(tmp) / name
             paths[name].write_bytes(data)
+            with pytest.raises(LogFormatError):  # also fills numba's cache: children measure
+                read(paths[name])  # the input's cost, not a first compile
         results = _children(paths, READ_CODE)
     for name, (code, _wall, rss_mb, err) in results.items():
         lines = err.strip().splitlines()
@@ -134,18 +136,20 @@ def test_bombs_end_fast_in_bounded_memory() -> None:
 
 
 def test_off_map_projection_is_chunked() -> None:
-    """20,000 points off the sample town's map: the same answer as one point at a time
-    (blocks do not change results) in a bounded peak (the old (M, segments, 2) arrays of this
-    call took over 2 GB)."""
+    """Points off the sample town's map, a little over two blocks of them: the same answer as
+    one point at a time (blocks do not change results), and a peak of about one block's arrays
+    instead of all points' (M, segments, 2) arrays at once."""
     m = read(ROOT / "recordings" / "sample.mcap").road_map
     n_segments = int(m.points.shape[0] - m.n_lanes)
     rng = np.random.default_rng(0)
-    xy = rng.uniform(-1000, 1000, (20_000, 2))
-    yaw = rng.uniform(-np.pi, np.pi, 20_000)
-    peak = traced_peak_mb(lambda: m.project(xy, yaw))
-    lane, s, d, heading = m.project(xy, yaw)
-    for i in rng.integers(0, 20_000, 30):
+    n = 2 * (1 << 21) // n_segments + 7  # a little over two blocks
+    xy = rng.uniform(-1000, 1000, (n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    got = []
+    peak = traced_peak_mb(lambda: got.append(m.project(xy, yaw)))
+    lane, s, d, heading = got[0]
+    for i in rng.integers(0, n, 30):
         one = m.project(xy[i : i + 1], yaw[i : i + 1])
         assert (one[0][0], one[1][0], one[2][0], one[3][0]) == (lane[i], s[i], d[i], heading[i])
-    unchunked_mb = 20_000 * n_segments * 2 * 8 / 2**20  # one of its (M, segments, 2) arrays
-    assert unchunked_mb > 1000 and peak < 250, (peak, unchunked_mb)
+    unchunked_mb = n * n_segments * 2 * 8 / 2**20  # one of its (M, segments, 2) arrays
+    assert peak < 1.5 * unchunked_mb / 2, (peak, unchunked_mb)  # about one block's arrays
