@@ -29,6 +29,11 @@ DENSE_PER_ROW = 32
 DENSE_SLACK_CELLS = 1 << 20
 MAX_STATE_CELLS = 50_000_000
 MAX_TERM_KEYS = 256
+# Plausibility bounds far outside any drive, so squares, float32 casts (viewers) and sums stay
+# finite: coordinates within 10,000 km, boxes up to 1 km, speeds and accelerations up to 1,000.
+MAX_COORD_M = 1e7
+MAX_SIZE_M = 1e3
+MAX_SPEED_MPS = 1e3
 
 _FIX = "re-record or re-import the log"
 
@@ -152,7 +157,8 @@ def _first_bad(where: str, field: str, values: np.ndarray, bad: np.ndarray, expe
 
 def check_states(s: StateSeries, n_lanes: int, where: str) -> None:
     """Times finite and strictly increasing, kinds `ActorKind`, lanes -1 or a lane of the map,
-    sizes > 0, speeds >= 0 (positions and the other floats are checked finite on decode)."""
+    sizes, coordinates, speeds (>= 0) and accelerations within the plausibility bounds above
+    (every float is checked finite on decode)."""
     _first_bad(where, "/sim/state t_s", s.t_s, ~np.isfinite(s.t_s), "a finite time [s]", s.steps)
     if s.n_steps > 1:
         back = np.concatenate(([False], np.diff(s.t_s) <= 0))
@@ -168,9 +174,18 @@ def check_states(s: StateSeries, n_lanes: int, where: str) -> None:
                f"-1 or a lane index below {n_lanes}", row_steps)
     for f in ("length", "width"):
         a = getattr(s, f)[v]
-        _first_bad(where, f"/sim/state {f}", a, ~(a > 0), "a size > 0 [m]", row_steps)
+        _first_bad(where, f"/sim/state {f}", a, ~((a > 0) & (a <= MAX_SIZE_M)),
+                   f"a size in (0, {MAX_SIZE_M:g}] [m]", row_steps)
+    for f in ("x", "y"):
+        a = getattr(s, f)[v]
+        _first_bad(where, f"/sim/state {f}", a, np.abs(a) > MAX_COORD_M,
+                   f"a coordinate within +-{MAX_COORD_M:g} m", row_steps)
     speed = s.speed[v]
-    _first_bad(where, "/sim/state speed", speed, speed < 0, "a speed >= 0 [m/s]", row_steps)
+    _first_bad(where, "/sim/state speed", speed, (speed < 0) | (speed > MAX_SPEED_MPS),
+               f"a speed in [0, {MAX_SPEED_MPS:g}] [m/s]", row_steps)
+    accel = s.accel[v]
+    _first_bad(where, "/sim/state accel", accel, np.abs(accel) > MAX_SPEED_MPS,
+               f"an acceleration within +-{MAX_SPEED_MPS:g} [m/s^2]", row_steps)
 
 
 def check_lights(ids: np.ndarray, states: np.ndarray, n_signals: int, where: str) -> None:

@@ -152,6 +152,9 @@ def crafted_tables() -> dict[str, bytes]:
     one("kind_99", set_state("kind", 99))
     one("speed_negative", set_state("speed", -3.0))
     one("width_zero", set_state("width", 0.0))
+    one("x_1e39", set_state("x", 1e39))  # finite, but beyond float32 (viewers cast to it)
+    one("length_1e6", set_state("length", 1e6))
+    one("speed_1e9", set_state("speed", 1e9))
 
     def t_equal(p: LogParts) -> None:
         for m in p.states:
