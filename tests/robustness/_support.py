@@ -355,11 +355,31 @@ def traced_peak_mb(fn: Callable[[], Any]) -> float:
         tracemalloc.stop()
 
 
+# A child's ru_maxrss starts at the RSS of the process that forked it (Linux keeps it across
+# exec), so a child forked by a large pytest process reports pytest's size. A bare launcher
+# (a few MB) forks the measured child and reports RUSAGE_CHILDREN, the child's own peak.
+LAUNCHER = (
+    "import resource, subprocess, sys\n"
+    "p = subprocess.run([sys.executable, '-c', sys.argv[1]], capture_output=True)\n"
+    "sys.stdout.buffer.write(p.stdout)\n"
+    "sys.stderr.buffer.write(p.stderr)\n"
+    "kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss\n"
+    "sys.stderr.write(f'\\nchild-peak-kb {kb}\\n')\n"
+    "sys.exit(p.returncode)\n"
+)
+
+
+def split_peak(stderr: str) -> tuple[str, float]:
+    """(stderr without the launcher's last line, the child's peak RSS [MB])."""
+    head, _, last = stderr.rstrip().rpartition("\n")
+    return head.rstrip("\n"), int(last.split()[-1]) / 1024
+
+
 def child_peak_rss_mb(code: str, timeout_s: float = 60.0) -> tuple[int, float, str]:
     """Run `code` in a fresh interpreter; return (exit code, peak RSS [MB] of that child alone,
     stderr + stdout). Used where allocations are not visible to tracemalloc (torch)."""
     proc = subprocess.Popen(
-        [PYTHON, "-c", code],
+        [PYTHON, "-c", LAUNCHER, code],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -377,5 +397,5 @@ def child_peak_rss_mb(code: str, timeout_s: float = 60.0) -> tuple[int, float, s
         time.sleep(0.02)
     proc.returncode = os.waitstatus_to_exitcode(status)
     assert proc.stdout is not None
-    err = proc.stderr.read().decode() + proc.stdout.read().decode()
-    return proc.returncode, usage.ru_maxrss / 1024, err
+    err, peak_mb = split_peak(proc.stderr.read().decode())
+    return proc.returncode, peak_mb, err + proc.stdout.read().decode()

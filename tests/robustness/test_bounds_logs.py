@@ -18,7 +18,7 @@ from sffaudit.errors import LogFormatError
 from sffaudit.log import read
 
 from . import _hostile
-from ._support import PYTHON, ROOT, check_message, traced_peak_mb
+from ._support import LAUNCHER, PYTHON, ROOT, check_message, split_peak, traced_peak_mb
 
 METADATA = _hostile.crafted_metadata()
 TABLES = _hostile.crafted_tables()
@@ -81,7 +81,7 @@ def _children(paths: dict[str, Path], code: str) -> dict[str, tuple[int, float, 
         while todo and len(running) < 2:
             name, path = todo.pop(0)
             proc = subprocess.Popen(
-                [PYTHON, "-c", code.replace("PATH", repr(str(path)))], cwd=ROOT, env=env,
+                [PYTHON, "-c", LAUNCHER, code.replace("PATH", repr(str(path)))], cwd=ROOT, env=env,
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             )
             running[proc.pid] = (name, proc, time.monotonic())
@@ -90,9 +90,8 @@ def _children(paths: dict[str, Path], code: str) -> dict[str, tuple[int, float, 
             continue
         name, proc, t0 = running.pop(pid)
         assert proc.stderr is not None
-        err = proc.stderr.read().decode()
-        out[name] = (os.waitstatus_to_exitcode(status), time.monotonic() - t0,
-                     usage.ru_maxrss / 1024, err)
+        err, peak_mb = split_peak(proc.stderr.read().decode())
+        out[name] = (os.waitstatus_to_exitcode(status), time.monotonic() - t0, peak_mb, err)
     return out
 
 
@@ -136,20 +135,23 @@ def test_bombs_end_fast_in_bounded_memory() -> None:
 
 
 def test_off_map_projection_is_chunked() -> None:
-    """Points off the sample town's map, a little over two blocks of them: the same answer as
-    one point at a time (blocks do not change results), and a peak of about one block's arrays
-    instead of all points' (M, segments, 2) arrays at once."""
+    """Points off the sample town's map, a little over eight blocks of them: the same answer as
+    one point at a time (blocks do not change results), and the peak of a quarter of them
+    (one block's temporaries) instead of all points' (M, segments, 2) arrays at once."""
     m = read(ROOT / "recordings" / "sample.mcap").road_map
     n_segments = int(m.points.shape[0] - m.n_lanes)
     rng = np.random.default_rng(0)
-    n = 2 * (1 << 21) // n_segments + 7  # a little over two blocks
+    n = 8 * (1 << 21) // n_segments + 7  # a little over eight blocks
     xy = rng.uniform(-1000, 1000, (n, 2))
     yaw = rng.uniform(-np.pi, np.pi, n)
     got = []
     peak = traced_peak_mb(lambda: got.append(m.project(xy, yaw)))
+    peak_quarter = traced_peak_mb(lambda: m.project(xy[: n // 4], yaw[: n // 4]))
     lane, s, d, heading = got[0]
     for i in rng.integers(0, n, 30):
         one = m.project(xy[i : i + 1], yaw[i : i + 1])
         assert (one[0][0], one[1][0], one[2][0], one[3][0]) == (lane[i], s[i], d[i], heading[i])
     unchunked_mb = n * n_segments * 2 * 8 / 2**20  # one of its (M, segments, 2) arrays
-    assert peak < 1.5 * unchunked_mb / 2, (peak, unchunked_mb)  # about one block's arrays
+    # four times the points, about the same peak (one block's temporaries, where the old code
+    # grew 4x), and below a single one of the whole call's (M, segments, 2) arrays
+    assert peak < 1.3 * peak_quarter and peak < unchunked_mb, (peak, peak_quarter, unchunked_mb)
