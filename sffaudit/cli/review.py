@@ -21,6 +21,7 @@ from sffaudit.cli.app import (
     echo_json,
     echo_table,
     first_run,
+    predictor_needs_claimed_sets,
     require_extra,
     shipped_predictor,
 )
@@ -122,6 +123,7 @@ def audit(
     from sffaudit.audit import AuditConfig
     from sffaudit.fleet.units import is_glob
 
+    predictor_needs_claimed_sets(predictor, claimed_sets)
     if claimed_sets == "predictor" and predictor is None:
         predictor = shipped_predictor()
     config = AuditConfig(

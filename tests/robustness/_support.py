@@ -36,6 +36,17 @@ PYTHON = sys.executable
 MAX_WALL_S = 60.0
 MAX_PEAK_MB = 200.0  # traced peak of one reader call on a file that declares a huge length
 DT_S = 0.05
+SEDAN_SPEC = {
+    "kind": 0,
+    "name": "sedan",
+    "length_m": 4.5,
+    "width_m": 1.9,
+    "wheelbase_m": 2.7,
+    "max_accel_mps2": 3.0,
+    "comfort_brake_mps2": 3.0,
+    "max_brake_mps2": 8.0,
+    "max_steer_rad": 0.6,
+}
 
 FUZZ = settings(
     derandomize=True,
@@ -84,7 +95,7 @@ def run_meta(steps: int) -> RunMeta:
         policy_params={},
         scenario={"name": "robustness", "aggression": "no", "n_npc": 3},
         ego_id=0,
-        vehicle_specs={"0": {"kind": 0, "name": "sedan", "length_m": 4.5}},
+        vehicle_specs={"0": SEDAN_SPEC},
         package_versions={"numpy": np.__version__},
         git_commit="0" * 40,
     )
@@ -344,11 +355,31 @@ def traced_peak_mb(fn: Callable[[], Any]) -> float:
         tracemalloc.stop()
 
 
+# A child's ru_maxrss starts at the RSS of the process that forked it (Linux keeps it across
+# exec), so a child forked by a large pytest process reports pytest's size. A bare launcher
+# (a few MB) forks the measured child and reports RUSAGE_CHILDREN, the child's own peak.
+LAUNCHER = (
+    "import resource, subprocess, sys\n"
+    "p = subprocess.run([sys.executable, '-c', sys.argv[1]], capture_output=True)\n"
+    "sys.stdout.buffer.write(p.stdout)\n"
+    "sys.stderr.buffer.write(p.stderr)\n"
+    "kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss\n"
+    "sys.stderr.write(f'\\nchild-peak-kb {kb}\\n')\n"
+    "sys.exit(p.returncode)\n"
+)
+
+
+def split_peak(stderr: str) -> tuple[str, float]:
+    """(stderr without the launcher's last line, the child's peak RSS [MB])."""
+    head, _, last = stderr.rstrip().rpartition("\n")
+    return head.rstrip("\n"), int(last.split()[-1]) / 1024
+
+
 def child_peak_rss_mb(code: str, timeout_s: float = 60.0) -> tuple[int, float, str]:
     """Run `code` in a fresh interpreter; return (exit code, peak RSS [MB] of that child alone,
     stderr + stdout). Used where allocations are not visible to tracemalloc (torch)."""
     proc = subprocess.Popen(
-        [PYTHON, "-c", code],
+        [PYTHON, "-c", LAUNCHER, code],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -366,5 +397,5 @@ def child_peak_rss_mb(code: str, timeout_s: float = 60.0) -> tuple[int, float, s
         time.sleep(0.02)
     proc.returncode = os.waitstatus_to_exitcode(status)
     assert proc.stdout is not None
-    err = proc.stderr.read().decode() + proc.stdout.read().decode()
-    return proc.returncode, usage.ru_maxrss / 1024, err
+    err, peak_mb = split_peak(proc.stderr.read().decode())
+    return proc.returncode, peak_mb, err + proc.stdout.read().decode()
