@@ -39,3 +39,8 @@ class CheckpointError(InputFileError):
 
 class OutputExistsError(SffauditError):
     """An output file exists and --force was not given."""
+
+
+class OutputError(SffauditError):
+    """An output cannot be written (disk full, permission, a path the OS refuses) or is being
+    written by another process; nothing half-written is left."""

@@ -6,6 +6,9 @@ calls numba kernels that can be the argument typing inside numba's dispatcher, a
 recording loop) instead of closing the log. `deferred_sigint` swaps the SIGINT handler for one
 that only sets a flag; the loop checks `requested` between steps and stops cleanly. A second
 Ctrl-C before the loop has stopped raises `KeyboardInterrupt` at once (the user insists).
+
+`Interrupted` is a `KeyboardInterrupt` that says what the interrupted command kept (the CLI
+prints it after "interrupted;"); a plain `KeyboardInterrupt` means nothing half-written was left.
 """
 
 from __future__ import annotations
@@ -15,6 +18,11 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, with one clause saying what was kept, e.g. "run.mcap is closed, marked
+    interrupted after 812 steps, and readable"."""
 
 
 class StopRequest:

@@ -6,14 +6,15 @@ logs, and the log knows nothing of the simulator.
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sffaudit.errors import ConfigError, OutputExistsError
-from sffaudit.interrupt import deferred_sigint
+from sffaudit.errors import ConfigError, OutputError, OutputExistsError
+from sffaudit.interrupt import Interrupted, deferred_sigint
 from sffaudit.log import SCHEMA_VERSION, EventKind, RunMeta
 from sffaudit.log.writer import RunWriter
 from sffaudit.policies import make_policy
@@ -97,6 +98,8 @@ def record_run(
     from simulator.world import World
 
     out_path = Path(out_path)
+    if str(out_path) in ("", "."):
+        raise OutputError("the output path is empty; give a file name with -o.")
     if steps <= 0:
         raise ConfigError(f"--steps must be positive, got {steps}.")
     if out_path.exists() and not force:
@@ -132,9 +135,11 @@ def record_run(
     timed_from: float | None = None  # after step 0, whose calls load or compile the kernels
     k = 0
     with (
+        _say_what_was_kept(out_path) as written,
         deferred_sigint() as stop,
         RunWriter(out_path, meta, world.road_map, force=force, viz=viz) as writer,
     ):
+        written.append(writer)
         scene = _scene_writer(writer, world.road_map) if viz else None
         for k in range(steps):
             if stop.requested:
@@ -179,6 +184,22 @@ def record_run(
         timed_steps=steps_done - 1 if timed_from is not None else None,
         timed_s=end - timed_from - compiling_s if timed_from is not None else None,
     )
+
+
+@contextlib.contextmanager
+def _say_what_was_kept(out_path: Path) -> Iterator[list[RunWriter]]:
+    """Turn a Ctrl-C that closed the log (the writer the block appends) into `Interrupted`
+    saying how many steps the file holds; the count is the one its `run_end` records."""
+    written: list[RunWriter] = []
+    try:
+        yield written
+    except KeyboardInterrupt as exc:
+        if not written or isinstance(exc, Interrupted):
+            raise
+        n = written[0].steps_written
+        raise Interrupted(
+            f"{out_path} is closed, marked interrupted after {n} steps, and readable"
+        ) from None
 
 
 def _scene_writer(writer: RunWriter, road_map: Any) -> Callable[[int, float, Any], None]:

@@ -18,7 +18,7 @@ PACKAGES = ("sffaudit", "simulator")
 
 # Small helpers every part may import; each imports nothing but other leaves.
 LEAVES = frozenset(
-    {"sffaudit", "errors", "jit", "atomic", "provenance", "progress", "interrupt"}
+    {"sffaudit", "errors", "jit", "atomic", "outdir", "provenance", "progress", "interrupt"}
 )
 
 # part -> the parts it may import (besides itself and the leaves). Keep in step with the layer

@@ -22,6 +22,7 @@ from sffaudit.audit.result import AuditConfig, AuditResult
 from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
 from sffaudit.audit.summary import build_summary
 from sffaudit.audit.triggers import detect_triggers
+from sffaudit.errors import LogFormatError
 from sffaudit.log import read
 from sffaudit.log.findings import AuditEvent, Collision
 from sffaudit.log.reader import RunLog
@@ -122,7 +123,13 @@ def sff_config_for(config: AuditConfig) -> SffConfig:
 
 def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     """Recompute SFF and RSS for every step of `log`, find and blame collisions, tag triggering
-    conditions, check the recorded decisions, compute the metrics."""
+    conditions, check the recorded decisions, compute the metrics. A log without a single step
+    (a recording stopped before its first chunk) is refused (`LogFormatError`, exit 2): zero
+    steps have no collision count or violation rate to report, not a valid 0."""
+    if log.states.n_steps == 0:
+        raise LogFormatError(
+            f"{log.path} holds no recorded step (stopped before its first chunk); nothing to audit."
+        )
     config = config or AuditConfig()
     timings: dict[str, float] = {}
     t = time.perf_counter()

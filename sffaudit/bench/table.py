@@ -8,6 +8,7 @@ policy and level. Resumable: finished units are not redone.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -16,10 +17,27 @@ from typing import Any
 
 import pandas as pd
 
+from sffaudit import atomic
 from sffaudit.bench.backends import run_local, run_ray
 from sffaudit.bench.units import WorkUnit
-from sffaudit.errors import ConfigError
+from sffaudit.errors import ConfigError, InputFileError
 from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.provenance import git_commit
+
+
+def checkpoint_sha256(path: str | Path) -> str:
+    """SHA-256 of a predictor checkpoint file; `InputFileError` if it cannot be read."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError as exc:
+        raise InputFileError(
+            f"predictor checkpoint {path} cannot be read ({exc.strerror or exc}); "
+            "pass an existing .pt file with --predictor."
+        ) from None
+    return digest.hexdigest()
 
 
 def make_units(
@@ -33,7 +51,10 @@ def make_units(
 ) -> list[WorkUnit]:
     """The grid, validated. Ordered iteration-major so partial results cover every cell.
     The `sff-predictor` row runs only the first `predictor_iterations` iterations when given
-    (its policy costs ~30x more per step)."""
+    (its policy costs ~30x more per step). Raises `ConfigError` for an empty or unknown policy
+    or level list, `InputFileError` for an unreadable predictor checkpoint: before any work."""
+    if not policies or not levels:
+        raise ConfigError("--policies and --levels must each name at least one entry.")
     known = set(POLICIES) | {"sff-predictor"}
     bad = [p for p in policies if p not in known]
     if bad:
@@ -43,9 +64,13 @@ def make_units(
         raise ConfigError(f"unknown aggression levels {bad}; choose from {list(LEVELS)}.")
     if iterations <= 0 or steps <= 0:
         raise ConfigError("--iterations and --steps must be positive.")
+    if "sff-predictor" in policies and not predictor:
+        raise ConfigError("the sff-predictor row needs --predictor PATH.")
+    sha = checkpoint_sha256(predictor) if predictor else None
+    code = git_commit()
     n_pred = iterations if predictor_iterations is None else min(predictor_iterations, iterations)
     return [
-        WorkUnit(p, lv, i, steps, str(runs_dir), predictor)
+        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code)
         for i in range(iterations)
         for lv in levels
         for p in policies
@@ -103,7 +128,7 @@ def run_table(
     wall_s = time.perf_counter() - t0
     df = pd.DataFrame(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
-    df.to_parquet(out_dir / "runs.parquet", index=False)
+    atomic.write_with(out_dir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
     paths = write_bench_table(df, out_dir, PAPER_TABLE1)
     meta = {
         "iterations": iterations,
@@ -116,6 +141,9 @@ def run_table(
         "runs": len(rows),
         "record_s_total": float(df["record_s"].sum()),
         "audit_s_total": float(df["audit_s"].sum()),
+        "code_version": units[0].code_version,
+        "predictor": predictor,
+        "predictor_sha256": units[0].predictor_sha256,
     }
-    (out_dir / "bench_meta.json").write_text(json.dumps(meta, indent=2))
+    atomic.write_text(out_dir / "bench_meta.json", json.dumps(meta, indent=2) + "\n")
     return f"{len(rows)} runs in {wall_s:,.0f} s; table: {paths['table.md']}"

@@ -1,9 +1,11 @@
 """A work unit of the benchmark grid: one whole run, recorded, audited and summarised.
 
 `run_unit` is what every backend (`sffaudit.bench.backends`) calls; a unit is deterministic given
-its seed, so the backends give identical rows. Resumable: a unit whose summary is on disk (with the
-same steps) is not redone; its log and summary are written under temporary names and renamed when
-complete, so an interrupted bench never leaves a half-written result that a later run would trust.
+its seed, so the backends give identical rows. Resumable: a unit whose summary is on disk with the
+same run key (`WorkUnit.key`: policy, level, seed, steps, code version and the predictor
+checkpoint's SHA-256, everything that determines the run) is not redone; its log and summary are
+written under temporary names and renamed when complete, so an interrupted bench never leaves a
+half-written result that a later run would trust.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ SEED_BASE = 1000
 
 @dataclass(frozen=True)
 class WorkUnit:
-    """One run of the grid. `policy` may be "sff-predictor" (sff with learned claimed sets)."""
+    """One run of the grid. `policy` may be "sff-predictor" (sff with learned claimed sets);
+    `predictor_sha256` is the SHA-256 of its checkpoint file (None without one) and
+    `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made."""
 
     policy: str
     level: str
@@ -31,6 +35,20 @@ class WorkUnit:
     steps: int
     runs_dir: str
     predictor: str | None = None
+    predictor_sha256: str | None = None
+    code_version: str = ""
+
+    @property
+    def key(self) -> dict[str, Any]:
+        """Everything that determines the run: a stored row is reused only if this matches."""
+        return {
+            "policy": self.policy,
+            "level": self.level,
+            "seed": self.seed,
+            "steps": self.steps,
+            "code_version": self.code_version,
+            "predictor_sha256": self.predictor_sha256 if self.policy == "sff-predictor" else None,
+        }
 
     @property
     def seed(self) -> int:
@@ -60,7 +78,7 @@ def _policy_and_params(unit: WorkUnit) -> tuple[str, dict[str, Any]]:
 def run_unit(unit: WorkUnit) -> dict[str, Any]:
     """Record, audit, and summarise one run; returns the row of the runs table.
 
-    Idempotent: returns the stored summary if it is already on disk for the same steps.
+    Idempotent: returns the stored summary if it is already on disk for the same run key.
     """
     from sffaudit.audit import AuditConfig, audit
     from sffaudit.log import read
@@ -88,6 +106,7 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
     t2 = time.perf_counter()
     row: dict[str, Any] = {
         **asdict(unit),
+        **unit.key,
         "seed": unit.seed,
         "log": unit.log_path.name,
         "log_sha256": result.summary["identity"]["log_sha256"],
@@ -103,11 +122,14 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
 
 
 def _load_done(unit: WorkUnit) -> dict[str, Any] | None:
-    """The stored row of a finished unit, or None (missing, unreadable, or other steps)."""
+    """The stored row of a finished unit, or None (missing, unreadable, or another run key: other
+    steps, code version or predictor checkpoint)."""
     try:
         row = json.loads(unit.summary_path.read_text())
     except (OSError, ValueError):
         return None
-    if row.get("steps") != unit.steps or not unit.log_path.exists():
+    if not isinstance(row, dict) or not unit.log_path.exists():
+        return None
+    if any(row.get(name, "missing") != value for name, value in unit.key.items()):
         return None
     return row

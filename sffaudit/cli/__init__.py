@@ -3,9 +3,10 @@
 Exit codes: 0 ok; 2 a usage error (unknown option or command, missing or malformed argument)
 or bad input (missing or damaged file, existing output without --force, missing optional
 extra), each reported as ONE line on stderr, `sffaudit: error: ...`; 130 interrupted (Ctrl-C:
-files written so far are closed and readable). `sffaudit` alone (or `sffaudit bench` alone)
-prints the help and exits 2, as click does for a command group called without a command: the
-help is what a person wants, and a script that forgot the command still fails.
+one line saying what was kept; no output is left half-written). `sffaudit` alone (or
+`sffaudit bench` alone) prints the help and exits 2, as click does for a command group called
+without a command: the help is what a person wants, and a script that forgot the command still
+fails.
 
 The commands live in `record`/`demo` (here), `review` (info, audit, view) and `more` (bench,
 training, import); `app` holds the Typer objects and shared helpers.
@@ -130,6 +131,7 @@ def _usage_line(exc: typer.TyperException) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the app with the exit codes of the module docstring."""
+    kept = ""
     try:
         code = app(args=argv, prog_name="sffaudit", standalone_mode=False)
     except SffauditError as exc:
@@ -137,15 +139,15 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(exc.exit_code)
     except typer.Exit as exc:
         code = exc.exit_code
-    except typer.Abort:
-        code = 130
-    except KeyboardInterrupt:
-        code = 130
+    except (typer.Abort, KeyboardInterrupt) as exc:  # click wraps Ctrl-C in Abort
+        # An `sffaudit.interrupt.Interrupted` says what its command kept.
+        cause = exc.__cause__ if isinstance(exc, typer.Abort) else exc
+        code, kept = 130, "" if cause is None else str(cause)
     except typer.TyperException as exc:  # the parser's errors: typer's own click classes
         if type(exc).__name__ != "NoArgsIsHelpError":  # that one has printed the help
             typer.echo(_usage_line(exc), err=True)
         sys.exit(2)
     if code == 130:
-        typer.echo("sffaudit: interrupted; files written so far are closed and readable.", err=True)
+        typer.echo(f"sffaudit: interrupted; {kept or 'no output was left half-written'}.", err=True)
     if isinstance(code, int) and code:
         sys.exit(code)

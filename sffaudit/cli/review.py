@@ -58,8 +58,10 @@ def audit_with_progress(
     from sffaudit.audit import audit
     from sffaudit.log import read
     from sffaudit.log.info import info as log_info
-    from sffaudit.report import write_report
+    from sffaudit.outdir import check_folder, publish_folder
+    from sffaudit.report import REPORT_FILES, write_report
 
+    check_folder(out_dir, REPORT_FILES, [file])  # fail before the work, not after it
     if first_run():
         log_info(file)
         compile_notice()
@@ -69,7 +71,9 @@ def audit_with_progress(
         update(1, 3, description=f"audit {name}: SFF, RSS, blame")
         result = audit(log, config)
         update(2, 3, description=f"audit {name}: writing the report")
-        paths = write_report(result, out_dir, rrd=rrd)
+        paths = publish_folder(  # the whole folder at once: never a mix of two audits
+            out_dir, lambda d: write_report(result, d, rrd=rrd), owned=REPORT_FILES, inputs=[file]
+        )
         update(3, 3)
     return result, paths
 

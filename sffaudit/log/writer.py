@@ -5,17 +5,26 @@ mcap_fast.McapWriter (byte-identical to mcap's own Writer, a few us per message)
 
 Layout: header, metadata `run` (RunMeta JSON), attachment `town.json` (RoadMap JSON), then the
 chunks of `/sim/state`, `/sim/lights`, `/ego/decision`, `/sim/events` (and optional viz
-channels), then metadata `run_end` and the summary. The file is written in place, chunk by
-chunk, so a hard kill leaves a prefix that `sffaudit.log.read` recovers up to its last whole
-chunk. Nothing in the file depends on the wall clock: same input, byte-identical file.
+channels), then the last chunk, metadata `run_end` and the summary. The file is written in
+place, chunk by chunk, so a hard kill leaves a prefix that `sffaudit.log.read` recovers up to its
+last whole chunk; `run_end` follows the last chunk, so it never counts steps the file lacks.
+Nothing in the file depends on the wall clock: same input, byte-identical file.
+
+Ownership: the writer holds `sffaudit.atomic.exclusive` on its path from open to close, so a
+second writer of the same path (two `record --force`) fails at once. SIGINT is blocked while a
+step's messages are added and during the whole close, so a step is all in or all out and a close
+is complete. An OS error while writing (full disk) removes the file and raises one
+`OutputError` line: nothing half-written is left.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-from collections.abc import Sequence
-from contextlib import AbstractContextManager
+import signal
+from collections.abc import Iterator, Sequence
+from contextlib import AbstractContextManager, ExitStack
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -25,7 +34,8 @@ from google.protobuf.descriptor import FileDescriptor
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from google.protobuf.message import Message as ProtoMessage
 
-from sffaudit.errors import ConfigError, OutputExistsError
+from sffaudit import atomic
+from sffaudit.errors import ConfigError, OutputError
 from sffaudit.interrupt import StopRequest, deferred_sigint
 from sffaudit.log import codec
 from sffaudit.log.mcap_fast import McapWriter
@@ -99,6 +109,16 @@ def file_descriptor_set(message_class: Any) -> FileDescriptorSet:
     return fds
 
 
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT held back (delivered when the block ends) while the block runs."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _ns(t_s: float) -> int:
     """Seconds -> integer nanoseconds (MCAP log_time), rounded to the nearest ns."""
     if not math.isfinite(t_s) or t_s < 0:
@@ -116,7 +136,8 @@ class RunWriter:
     Use as a context manager: an exception or Ctrl-C inside `with` closes the file with
     `interrupted=True` and re-raises. Inside `with`, a first Ctrl-C is deferred
     (`sffaudit.interrupt`) and raised as `KeyboardInterrupt` at the start of the next write, so a
-    step is never half written.
+    step is never half written. Raises `OutputError` if another process writes `path` or the
+    OS refuses a write (the file is then removed).
     """
 
     def __init__(
@@ -141,32 +162,35 @@ class RunWriter:
                 f"RunMeta.schema_version is {meta.schema_version}, but this sffaudit writes "
                 f"schema version {SCHEMA_VERSION}; build the meta with SCHEMA_VERSION."
             )
-        if self.path.is_dir():
-            raise OutputExistsError(f"{self.path} is a directory; give a file path for the log.")
-        if self.path.exists() and not force:
-            raise OutputExistsError(
-                f"{self.path} already exists; pass --force to overwrite it or choose another path."
-            )
         meta_json = dumps_json(meta.to_dict(), "run metadata")
         town_json = dumps_json(road_map.to_json_dict(), "road map (town.json)")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression="zstd")
-        self._mcap.start(profile=MCAP_PROFILE, library=MCAP_LIBRARY)
-        self._mcap.add_metadata(RUN_METADATA, {"json": meta_json})
-        self._mcap.add_attachment(
-            create_time=0,
-            log_time=0,
-            name=TOWN_ATTACHMENT,
-            media_type="application/json",
-            data=town_json.encode("utf-8"),
-        )
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
-        self._counts: dict[int, int] = {}  # channel id -> messages written (the next sequence)
-        self._core_ids = tuple(
-            self._channel(topic, getattr(codec.pb, name)) for topic, name in _CORE_CHANNELS
-        )
+        self._owner = ExitStack()  # the exclusive lock on `path`, held until close
+        self._file: IO[bytes] | None = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._owner.enter_context(atomic.owned_output(self.path, force))
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression="zstd")
+            self._mcap.start(profile=MCAP_PROFILE, library=MCAP_LIBRARY)
+            self._mcap.add_metadata(RUN_METADATA, {"json": meta_json})
+            self._mcap.add_attachment(
+                create_time=0,
+                log_time=0,
+                name=TOWN_ATTACHMENT,
+                media_type="application/json",
+                data=town_json.encode("utf-8"),
+            )
+            self._schemas: dict[str, int] = {}
+            self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema)
+            self._counts: dict[int, int] = {}  # channel id -> messages written (next sequence)
+            self._core_ids = tuple(
+                self._channel(topic, getattr(codec.pb, name)) for topic, name in _CORE_CHANNELS
+            )
+        except OSError as exc:
+            self._abandon(exc)
+        except BaseException:
+            self._owner.close()
+            raise
 
     # ------------------------------------------------------------------ channels
     def _channel(self, topic: str, message_class: Any) -> int:
@@ -229,15 +253,19 @@ class RunWriter:
         state, light = codec.encode_states_and_lights(step, t_s, states, lights)
         choice = None if decision is None else codec.encode_decision(decision, t_s)
         happened = [(_ns(float(ev.t_s)), codec.encode_event(ev)) for ev in events]
-        self._add(state_ch, t_ns, state)
-        if light is not None:
-            self._add(lights_ch, t_ns, light)
-        if choice is not None:
-            self._add(decision_ch, t_ns, choice)
-        for ev_ns, payload in happened:
-            self._add(events_ch, ev_ns, payload)
-        self._last_step = step
-        self.steps_written += 1
+        with _sigint_blocked():  # a step's messages and its count: all in or none
+            try:
+                self._add(state_ch, t_ns, state)
+                if light is not None:
+                    self._add(lights_ch, t_ns, light)
+                if choice is not None:
+                    self._add(decision_ch, t_ns, choice)
+                for ev_ns, payload in happened:
+                    self._add(events_ch, ev_ns, payload)
+            except OSError as exc:
+                self._abandon(exc)
+            self._last_step = step
+            self.steps_written += 1
 
     def write_message(self, topic: str, message: ProtoMessage, log_time_ns: int) -> None:
         """Write any protobuf message on `topic` (e.g. `foxglove.SceneUpdate` on `/viz/scene`).
@@ -248,8 +276,13 @@ class RunWriter:
         self._check_open()
         if not self.viz and (topic.startswith("/viz/") or topic == TF_TOPIC):
             return
-        channel_id = self._channel(topic, type(message))
-        self._add(channel_id, int(log_time_ns), message.SerializeToString(deterministic=True))
+        payload = message.SerializeToString(deterministic=True)
+        with _sigint_blocked():
+            try:
+                channel_id = self._channel(topic, type(message))
+                self._add(channel_id, int(log_time_ns), payload)
+            except OSError as exc:
+                self._abandon(exc)
 
     def _check_open(self) -> None:
         if self._closed:
@@ -262,21 +295,43 @@ class RunWriter:
             raise KeyboardInterrupt
 
     # ------------------------------------------------------------------ closing
+    def _abandon(self, exc: OSError) -> None:
+        """The OS refused a write: close and remove the file, release the lock, raise one line."""
+        self._closed = True
+        if self._file is not None:
+            with contextlib.suppress(OSError):
+                self._file.close()
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+        self._owner.close()
+        raise OutputError(
+            atomic.os_error_line(self.path, exc, "the unfinished recording was removed")
+        ) from None
+
     def close(self, interrupted: bool = False, reason: str = "") -> None:
-        """Write metadata `run_end` and the summary, then close the file. Idempotent."""
+        """Write the last chunk, metadata `run_end` and the summary, then close the file and
+        release the lock. Idempotent. SIGINT is held back until the close is complete."""
         if self._closed:
             return
         self._closed = True
-        try:
-            end = {
-                "steps_written": self.steps_written,
-                "interrupted": bool(interrupted),
-                "reason": str(reason),
-            }
-            self._mcap.add_metadata(RUN_END_METADATA, {"json": dumps_json(end, "run_end")})
-            self._mcap.finish()
-        finally:
-            self._file.close()
+        assert self._file is not None
+        with _sigint_blocked():
+            try:
+                end = {
+                    "steps_written": self.steps_written,
+                    "interrupted": bool(interrupted),
+                    "reason": str(reason),
+                }
+                self._mcap.close_chunk()
+                self._mcap.add_metadata(RUN_END_METADATA, {"json": dumps_json(end, "run_end")})
+                self._mcap.finish()
+                self._file.close()
+            except OSError as exc:
+                self._abandon(exc)
+            finally:
+                with contextlib.suppress(OSError):
+                    self._file.close()
+                self._owner.close()
 
     def __enter__(self) -> RunWriter:
         self._sigint = deferred_sigint()
