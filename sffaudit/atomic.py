@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from sffaudit.errors import OutputError, OutputExistsError
+from sffaudit.interrupt import sigint_blocked
 
 LOCK_SUFFIX = ".lock"
 
@@ -126,9 +127,10 @@ def exclusive(target: Path) -> Iterator[None]:
     try:
         yield
     finally:
-        with contextlib.suppress(OSError):
-            os.unlink(lock)
-        os.close(fd)
+        with sigint_blocked():  # a Ctrl-C here must not leave the lock file behind
+            with contextlib.suppress(OSError):
+                os.unlink(lock)
+            os.close(fd)
 
 
 @contextlib.contextmanager

@@ -7,6 +7,9 @@ recording loop) instead of closing the log. `deferred_sigint` swaps the SIGINT h
 that only sets a flag; the loop checks `requested` between steps and stops cleanly. A second
 Ctrl-C before the loop has stopped raises `KeyboardInterrupt` at once (the user insists).
 
+`sigint_blocked` holds SIGINT back (the kernel delivers it when the block ends) around a few
+writes that must happen together: a step's messages, a file's close, a lock's release.
+
 `Interrupted` is a `KeyboardInterrupt` that says what the interrupted command kept (the CLI
 prints it after "interrupted;"); a plain `KeyboardInterrupt` means nothing half-written was left.
 """
@@ -18,6 +21,16 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
+
+
+@contextmanager
+def sigint_blocked() -> Iterator[None]:
+    """SIGINT is blocked for this thread while the block runs and delivered when it ends."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class Interrupted(KeyboardInterrupt):

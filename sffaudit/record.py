@@ -196,7 +196,10 @@ def _say_what_was_kept(out_path: Path) -> Iterator[list[RunWriter]]:
     except KeyboardInterrupt as exc:
         if not written or isinstance(exc, Interrupted):
             raise
-        n = written[0].steps_written
+        writer = written[0]
+        n = writer.steps_written
+        if writer.closed_as == "complete":  # Ctrl-C during the close: held back until it ended
+            raise Interrupted(f"{out_path} was complete ({n} steps) and is readable") from None
         raise Interrupted(
             f"{out_path} is closed, marked interrupted after {n} steps, and readable"
         ) from None

@@ -22,8 +22,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import signal
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from contextlib import AbstractContextManager, ExitStack
 from pathlib import Path
 from types import TracebackType
@@ -36,7 +35,7 @@ from google.protobuf.message import Message as ProtoMessage
 
 from sffaudit import atomic
 from sffaudit.errors import ConfigError, OutputError
-from sffaudit.interrupt import StopRequest, deferred_sigint
+from sffaudit.interrupt import StopRequest, deferred_sigint, sigint_blocked
 from sffaudit.log import codec
 from sffaudit.log.mcap_fast import McapWriter
 from sffaudit.log.roadmap import RoadMap
@@ -109,16 +108,6 @@ def file_descriptor_set(message_class: Any) -> FileDescriptorSet:
     return fds
 
 
-@contextlib.contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT held back (delivered when the block ends) while the block runs."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
 def _ns(t_s: float) -> int:
     """Seconds -> integer nanoseconds (MCAP log_time), rounded to the nearest ns."""
     if not math.isfinite(t_s) or t_s < 0:
@@ -153,6 +142,7 @@ class RunWriter:
         self.path = Path(path)
         self.viz = bool(viz)
         self.steps_written = 0
+        self.closed_as: str | None = None  # "complete" or "interrupted" once closed
         self._closed = False
         self._last_step: int | None = None
         self._sigint: AbstractContextManager[StopRequest] | None = None
@@ -253,7 +243,7 @@ class RunWriter:
         state, light = codec.encode_states_and_lights(step, t_s, states, lights)
         choice = None if decision is None else codec.encode_decision(decision, t_s)
         happened = [(_ns(float(ev.t_s)), codec.encode_event(ev)) for ev in events]
-        with _sigint_blocked():  # a step's messages and its count: all in or none
+        with sigint_blocked():  # a step's messages and its count: all in or none
             try:
                 self._add(state_ch, t_ns, state)
                 if light is not None:
@@ -277,7 +267,7 @@ class RunWriter:
         if not self.viz and (topic.startswith("/viz/") or topic == TF_TOPIC):
             return
         payload = message.SerializeToString(deterministic=True)
-        with _sigint_blocked():
+        with sigint_blocked():
             try:
                 channel_id = self._channel(topic, type(message))
                 self._add(channel_id, int(log_time_ns), payload)
@@ -315,7 +305,7 @@ class RunWriter:
             return
         self._closed = True
         assert self._file is not None
-        with _sigint_blocked():
+        with sigint_blocked():
             try:
                 end = {
                     "steps_written": self.steps_written,
@@ -326,6 +316,7 @@ class RunWriter:
                 self._mcap.add_metadata(RUN_END_METADATA, {"json": dumps_json(end, "run_end")})
                 self._mcap.finish()
                 self._file.close()
+                self.closed_as = "interrupted" if interrupted else "complete"
             except OSError as exc:
                 self._abandon(exc)
             finally:

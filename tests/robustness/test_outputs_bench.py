@@ -1,0 +1,59 @@
+"""`bench table` outputs: a stored run is reused only under the same run key (policy, level,
+seed, steps, code version, checkpoint hash); bad grids fail before any work or any file."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from sffaudit.bench.table import checkpoint_sha256, make_units
+from sffaudit.bench.units import _load_done
+from sffaudit.errors import ConfigError, InputFileError
+from tests.robustness._support import PYTHON, ROOT
+
+ENV = {**os.environ, "RERUN_ANALYTICS": "0", "PYTHONPATH": str(ROOT)}
+
+
+def _stored(tmp_path: Path, predictor: Path) -> tuple:
+    """One sff-predictor unit whose summary and log are on disk, as a finished run leaves them."""
+    (unit,) = make_units(1, 50, ["sff-predictor"], ["no"], tmp_path / "runs", str(predictor))
+    Path(unit.runs_dir).mkdir(parents=True)
+    unit.log_path.write_bytes(b"the run's log")
+    unit.summary_path.write_text(json.dumps({"arrivals": 1, **unit.key}))
+    return unit
+
+
+def test_stored_run_reused_only_under_the_same_key(tmp_path: Path) -> None:
+    ckpt = tmp_path / "p.pt"
+    ckpt.write_bytes(b"weights one")
+    unit = _stored(tmp_path, ckpt)
+    assert unit.predictor_sha256 == checkpoint_sha256(ckpt) and unit.code_version
+    assert _load_done(unit) == {"arrivals": 1, **unit.key}
+    ckpt.write_bytes(b"weights two")  # another checkpoint at the same path
+    (again,) = make_units(1, 50, ["sff-predictor"], ["no"], tmp_path / "runs", str(ckpt))
+    assert again.predictor_sha256 != unit.predictor_sha256 and _load_done(again) is None
+    assert _load_done(replace(unit, code_version="another commit")) is None
+    assert _load_done(replace(unit, steps=51)) is None
+    unit.summary_path.write_text(json.dumps({"arrivals": 1, "steps": 50}))  # an old, keyless row
+    assert _load_done(unit) is None
+
+
+def test_missing_checkpoint_and_empty_grids_fail_before_any_work(tmp_path: Path) -> None:
+    with pytest.raises(InputFileError, match="missing.pt"):
+        make_units(1, 50, ["sff"], ["no"], tmp_path, str(tmp_path / "missing.pt"))
+    with pytest.raises(ConfigError, match="at least one"):
+        make_units(1, 50, [], ["no"], tmp_path)
+    for args in (["--policies", ","], ["--predictor", str(tmp_path / "missing.pt")]):
+        r = subprocess.run(
+            [PYTHON, "-m", "sffaudit.cli", "bench", "table", "--iterations", "1", "--steps", "20",
+             "--workers", "1", "-o", str(tmp_path / "b"), *args],
+            capture_output=True, text=True, timeout=600, env=ENV,
+        )
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert not (tmp_path / "b" / "runs.parquet").exists()
+        assert not (tmp_path / "b" / "runs").exists()  # no unit ran
