@@ -7,8 +7,8 @@ recording loop) instead of closing the log. `deferred_sigint` swaps the SIGINT h
 that only sets a flag; the loop checks `requested` between steps and stops cleanly. A second
 Ctrl-C before the loop has stopped raises `KeyboardInterrupt` at once (the user insists).
 
-`sigint_blocked` holds SIGINT back (the kernel delivers it when the block ends) around a few
-writes that must happen together: a step's messages, a file's close, a lock's release.
+`sigint_blocked` holds SIGINT back (handed on when the block ends) around a few writes that
+must happen together: a step's messages, a file's close, a lock's release.
 
 `Interrupted` is a `KeyboardInterrupt` that says what the interrupted command kept (the CLI
 prints it after "interrupted;"); a plain `KeyboardInterrupt` means nothing half-written was left.
@@ -16,6 +16,7 @@ prints it after "interrupted;"); a plain `KeyboardInterrupt` means nothing half-
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -25,12 +26,30 @@ from types import FrameType
 
 @contextmanager
 def sigint_blocked() -> Iterator[None]:
-    """SIGINT is blocked for this thread while the block runs and delivered when it ends."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    """A SIGINT that arrives while the block runs is handed to the previous handler when it ends.
+
+    On the main thread the Python handler is swapped for one that only remembers the signal
+    (a thread mask would not do: the kernel hands a process signal to any thread, and Python
+    then runs its handler on the main thread at once). Off the main thread, where handlers
+    cannot be set, SIGINT is masked for the thread.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        return
+    caught: list[FrameType | None] = []
+    previous = signal.signal(signal.SIGINT, lambda _signum, frame: caught.append(frame))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, previous)
+        if caught and callable(previous):
+            previous(signal.SIGINT, caught[-1])  # may raise KeyboardInterrupt: now, after
+        elif caught and previous == signal.SIG_DFL:
+            os.kill(os.getpid(), signal.SIGINT)
 
 
 class Interrupted(KeyboardInterrupt):
