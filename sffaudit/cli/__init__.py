@@ -137,8 +137,9 @@ def main(argv: list[str] | None = None) -> None:
     except SffauditError as exc:
         typer.echo(f"sffaudit: error: {exc}", err=True)
         sys.exit(exc.exit_code)
-    except typer.Exit as exc:
+    except typer.Exit as exc:  # typer turns Ctrl-C into Exit(130) from the KeyboardInterrupt
         code = exc.exit_code
+        kept = str(exc.__cause__) if code == 130 and exc.__cause__ is not None else ""
     except (typer.Abort, KeyboardInterrupt) as exc:  # click wraps Ctrl-C in Abort
         # An `sffaudit.interrupt.Interrupted` says what its command kept.
         cause = exc.__cause__ if isinstance(exc, typer.Abort) else exc
