@@ -52,9 +52,22 @@ def sigint_blocked() -> Iterator[None]:
             os.kill(os.getpid(), signal.SIGINT)
 
 
+_KEPT: list[str] = []  # what the last `Interrupted` of this process said it kept
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C, with one clause saying what was kept, e.g. "run.mcap is closed, marked
-    interrupted after 812 steps, and readable"."""
+    interrupted after 812 steps, and readable". The clause is also remembered for `last_kept`,
+    as click and typer turn a KeyboardInterrupt into an exit code and drop the exception."""
+
+    def __init__(self, kept: str) -> None:
+        super().__init__(kept)
+        _KEPT[:] = [kept]
+
+
+def last_kept() -> str:
+    """The clause of the last `Interrupted` raised in this process ("" if none)."""
+    return _KEPT[0] if _KEPT else ""
 
 
 class StopRequest:

@@ -30,6 +30,7 @@ from sffaudit.cli.app import (
     shipped_predictor,
 )
 from sffaudit.errors import OutputExistsError, SffauditError
+from sffaudit.interrupt import last_kept
 from sffaudit.progress import progress_bar
 
 __all__ = ["app", "main"]
@@ -131,24 +132,21 @@ def _usage_line(exc: typer.TyperException) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the app with the exit codes of the module docstring."""
-    kept = ""
     try:
         code = app(args=argv, prog_name="sffaudit", standalone_mode=False)
     except SffauditError as exc:
         typer.echo(f"sffaudit: error: {exc}", err=True)
         sys.exit(exc.exit_code)
-    except typer.Exit as exc:  # typer turns Ctrl-C into Exit(130) from the KeyboardInterrupt
+    except typer.Exit as exc:
         code = exc.exit_code
-        kept = str(exc.__cause__) if code == 130 and exc.__cause__ is not None else ""
-    except (typer.Abort, KeyboardInterrupt) as exc:  # click wraps Ctrl-C in Abort
-        # An `sffaudit.interrupt.Interrupted` says what its command kept.
-        cause = exc.__cause__ if isinstance(exc, typer.Abort) else exc
-        code, kept = 130, "" if cause is None else str(cause)
+    except (typer.Abort, KeyboardInterrupt):
+        code = 130
     except typer.TyperException as exc:  # the parser's errors: typer's own click classes
         if type(exc).__name__ != "NoArgsIsHelpError":  # that one has printed the help
             typer.echo(_usage_line(exc), err=True)
         sys.exit(2)
-    if code == 130:
-        typer.echo(f"sffaudit: interrupted; {kept or 'no output was left half-written'}.", err=True)
+    if code == 130:  # an `Interrupted` said what its command kept (typer drops the exception)
+        kept = last_kept() or "no output was left half-written"
+        typer.echo(f"sffaudit: interrupted; {kept}.", err=True)
     if isinstance(code, int) and code:
         sys.exit(code)
