@@ -281,11 +281,13 @@ class McapWriter:
             + counts,
         )
 
-    def close_chunk(self) -> None:
-        """Compress, write and flush the open chunk now (a no-op without messages). RunWriter
-        calls it before its `run_end` metadata, which goes straight to the file, so that a kill
-        during the close never leaves a `run_end` counting steps that are not in the file."""
+    def flush(self) -> None:
+        """Compress and write the open chunk now (none without messages), then flush the
+        stream, as mcap's `Writer.flush`. RunWriter calls it before its `run_end` metadata,
+        which goes straight to the file, so that a kill during the close never leaves a
+        `run_end` counting steps that are not in the file."""
         self._close_chunk()
+        self._stream.flush()
 
     def finish(self) -> None:
         """Close the open chunk, write data end, the summary, its offsets, the footer and the

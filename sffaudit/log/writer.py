@@ -312,7 +312,7 @@ class RunWriter:
                     "interrupted": bool(interrupted),
                     "reason": str(reason),
                 }
-                self._mcap.close_chunk()
+                self._mcap.flush()
                 self._mcap.add_metadata(RUN_END_METADATA, {"json": dumps_json(end, "run_end")})
                 self._mcap.finish()
                 self._file.close()
