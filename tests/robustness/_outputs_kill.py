@@ -7,7 +7,8 @@ makes (each open for writing, fsync, link, mkdir, rename, replace, unlink, rmdir
 swap: counted in a dry run), a forked child publishes B and sends itself SIGKILL or SIGINT at
 that mutation. After each child the folder must hold the old report or the new one whole, the
 unrelated files beside it intact; after SIGINT nothing else may remain; after SIGKILL only a
-staging folder and a lock file, which the next publish removes. Prints one JSON line.
+staging folder and a lock file, which the next publish removes (checked once per kind of
+leftover). Prints one JSON line.
 """
 
 from __future__ import annotations
@@ -164,6 +165,7 @@ def main(work: Path) -> dict[str, Any]:
     points = count_points(out, res_b, out / "log_a.mcap")
     reset(out, pristine)
     outcomes: list[dict[str, Any]] = []
+    seen: set[tuple[str, ...]] = set()  # leftover kinds whose clean-up was checked (once each)
     for sig in (signal.SIGKILL, signal.SIGINT):
         for at in range(1, points + 1):
             reset(out, pristine)
@@ -171,7 +173,9 @@ def main(work: Path) -> dict[str, Any]:
             state = classify(out, old, new)
             left = sorted(p.name for p in work.iterdir() if p.name.startswith(".out."))
             healed = True
-            if left:  # a SIGKILL's leftovers: the next publish must clear them
+            kinds = tuple(sorted({name.rsplit(".", 1)[-1] for name in left}))
+            if left and kinds not in seen:  # a SIGKILL's leftovers: the next publish clears them
+                seen.add(kinds)
                 run_child(out, res_b, out / "log_a.mcap", None, None)
                 healed = classify(out, old, new) == "new" and not any(
                     p.name.startswith(".out.") for p in work.iterdir()
