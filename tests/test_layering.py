@@ -18,7 +18,8 @@ PACKAGES = ("sffaudit", "simulator")
 
 # Small helpers every part may import; each imports nothing but other leaves.
 LEAVES = frozenset(
-    {"sffaudit", "errors", "jit", "atomic", "provenance", "progress", "interrupt", "parallel"}
+    {"sffaudit", "errors", "jit", "atomic", "outdir", "provenance", "progress", "interrupt",
+     "parallel"}
 )
 
 # part -> the parts it may import (besides itself and the leaves). Keep in step with the layer

@@ -281,6 +281,14 @@ class McapWriter:
             + counts,
         )
 
+    def flush(self) -> None:
+        """Compress and write the open chunk now (none without messages), then flush the
+        stream, as mcap's `Writer.flush`. RunWriter calls it before its `run_end` metadata,
+        which goes straight to the file, so that a kill during the close never leaves a
+        `run_end` counting steps that are not in the file."""
+        self._close_chunk()
+        self._stream.flush()
+
     def finish(self) -> None:
         """Close the open chunk, write data end, the summary, its offsets, the footer and the
         closing magic. Does not close the stream."""

@@ -6,9 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import SyntheticRun, synthetic_run, write_run
 
 from sffaudit.log import read
+from tests.log.conftest import SyntheticRun, synthetic_run, write_run
 
 T_STEPS, N_ACTORS = 5000, 51
 

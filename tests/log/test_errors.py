@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 from mcap.writer import Writer
 
 from sffaudit.errors import (
@@ -24,6 +23,7 @@ from sffaudit.errors import (
 from sffaudit.log import ActorStates, RunWriter, codec, info, read
 from sffaudit.log.proto import sffaudit_pb2 as pb
 from sffaudit.log.writer import dumps_json, file_descriptor_set
+from tests.log.conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 
 
 def assert_clear(exc: BaseException, path: Path) -> None:

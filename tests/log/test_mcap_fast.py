@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from sffaudit.log import codec, writer
 from sffaudit.log.mcap_fast import McapWriter
 from sffaudit.log.proto import sffaudit_pb2 as pb
+from tests.log.conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 
 COMPRESSIONS = [(CompressionType.ZSTD, "zstd"), (CompressionType.NONE, "")]
 

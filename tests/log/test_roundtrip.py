@@ -9,11 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DT_S, SyntheticRun, make_meta, make_road_map, synthetic_run, write_run
 
 from sffaudit.log import LightState, codec, info, read
 from sffaudit.log.proto import sffaudit_pb2 as pb
 from sffaudit.log.types import ActorStates
+from tests.log.conftest import (
+    DT_S,
+    SyntheticRun,
+    make_meta,
+    make_road_map,
+    synthetic_run,
+    write_run,
+)
 
 
 def expected_dense(run: SyntheticRun) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 
 from sffaudit.errors import LogFormatError, TruncatedLogError
 from sffaudit.log import RunWriter, info, read
+from tests.log.conftest import DT_S, SyntheticRun, make_meta, make_road_map, write_run
 
 HERE = Path(__file__).parent
 
@@ -98,7 +98,7 @@ def test_runtime_error_reason(tmp_path: Path, small_run: SyntheticRun) -> None:
 _CHILD = """
 import sys, time
 sys.path.insert(0, {here!r})
-from conftest import synthetic_run, make_meta, make_road_map, DT_S
+from tests.log.conftest import synthetic_run, make_meta, make_road_map, DT_S
 from sffaudit.log import RunWriter
 run = synthetic_run(60, 9, seed=5)
 with RunWriter({path!r}, make_meta(), make_road_map(), chunk_size=2048) as w:

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DT_S, SyntheticRun, make_meta, make_road_map
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
@@ -33,6 +32,7 @@ from sffaudit.viz.foxglove_scene import (
     scene_update,
     vehicle_entity_id,
 )
+from tests.log.conftest import DT_S, SyntheticRun, make_meta, make_road_map
 
 START_NS = 1_767_000_000_123_000_000  # an arbitrary wall-clock start (late 2025)
 STEPS = 60

@@ -10,7 +10,6 @@ import struct
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import DT_S, SyntheticRun
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_wire_encoding import actor_states, decisions
@@ -18,6 +17,7 @@ from test_wire_encoding import actor_states, decisions
 from sffaudit.log import codec, mcap_scan, wire
 from sffaudit.log.proto import sffaudit_pb2 as pb
 from sffaudit.log.types import ActorStates, Decision
+from tests.log.conftest import DT_S, SyntheticRun
 
 
 def protobuf_states(payloads: list[bytes]) -> dict[str, np.ndarray]:
