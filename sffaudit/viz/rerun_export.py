@@ -137,8 +137,10 @@ def _claim_rows(series: Any, steps: pd.DataFrame, ego_id: int) -> dict[str, np.n
     bind = np.full(t_n, -1, dtype=np.int64)
     if "ego_rho_actor" in steps and "step" in steps and len(steps):
         actor = (
-            steps.set_index("step")["ego_rho_actor"].reindex(np.asarray(series.steps))
-            .fillna(-1).to_numpy(dtype=np.int64)
+            steps.set_index("step")["ego_rho_actor"]
+            .reindex(np.asarray(series.steps))
+            .fillna(-1)
+            .to_numpy(dtype=np.int64)
         )
         ids = np.asarray(series.ids, dtype=np.int64)
         order = np.argsort(ids, kind="stable")
@@ -168,7 +170,10 @@ def _claim_strips(series: Any, cols: np.ndarray, road_map: Any, specs: Any) -> t
     fields = {f: getattr(series, f)[rows, c] for f in ActorStates.field_names() if f != "id"}
     states = ActorStates.from_arrays(id=np.asarray(series.ids)[c], **fields)
     feet = claim_footprints(
-        states, road_map, sff_config_for(AuditConfig()), brake_by_kind=brake_lut(specs),
+        states,
+        road_map,
+        sff_config_for(AuditConfig()),
+        brake_by_kind=brake_lut(specs),
         t0_s=0.0,
     )
     closed = np.concatenate([feet.corners, feet.corners[:, :, :1]], axis=2)  # (R, J, 5, 2)
@@ -295,68 +300,67 @@ def write_rrd(result: AuditResult, path: str | Path) -> Path:
     t_s = np.asarray(series.t_s, dtype=np.float64)
     times = [rr.TimeColumn("step", sequence=seq), rr.TimeColumn("time", duration=t_s)]
 
+    # Built in memory and written by us: rerun's own file sink blocks for ever when its write
+    # fails (a full disk), whereas a failed write here is an OSError like any other.
+    rec = rr.RecordingStream(APP_ID, recording_id=str(log.sha256)[:32] or None)
+    memory = rec.memory_recording()
+    rr.send_blueprint(blueprint(), make_active=False, make_default=True, recording=rec)
+    rec.send_recording_name(log.path.name)
+    rm = log.road_map
+    lanes = [rm.lane_points(i).astype(np.float32) for i in range(rm.n_lanes)]
+    rec.log("world/lanes", rr.LineStrips2D(lanes, colors=LANE_RGBA, radii=0.08), static=True)
+
+    _send_vehicles(rec, series, ego_id, [seq, t_s])
+    for role, cols in _claim_rows(series, steps_df, ego_id).items():
+        claim, counts = _claim_strips(series, cols, rm, log.meta.specs)
+        rgba = CLAIM_EGO_RGBA if role == "ego" else CLAIM_BINDING_RGBA
+        entity = f"world/claims/{role}"
+        rec.log(entity, rr.LineStrips2D.from_fields(colors=rgba, radii=0.05), static=True)
+        strips = rr.LineStrips2D.columns(strips=_strips_arrow(claim))
+        rec.send_columns(entity, times, strips.partition(counts))
+
+    origin, vec, show = _ego_force(series, steps_df, result.pairs, ego_id)
+    n_arrow = show.astype(np.int64)
+    rec.log("world/ego_force", rr.Arrows2D.from_fields(colors=FORCE_RGBA, radii=0.15), static=True)
+    rec.send_columns(
+        "world/ego_force",
+        times,
+        rr.Arrows2D.columns(vectors=vec[show], origins=origin[show]).partition(n_arrow),
+    )
+
+    step_times = times
+    if len(steps_df) and "step" in steps_df and not np.array_equal(steps_df["step"], seq):
+        st = steps_df["step"].to_numpy(dtype=np.int64)
+        tt = steps_df["t_s"].to_numpy(dtype=np.float64) if "t_s" in steps_df else st * log.meta.dt_s
+        step_times = [rr.TimeColumn("step", sequence=st), rr.TimeColumn("time", duration=tt)]
+    for entity, col, name, rgba in SERIES:
+        if col not in steps_df or len(steps_df) == 0:
+            continue
+        values = _float_column(steps_df[col])
+        rec.log(entity, rr.SeriesLines(colors=rgba, names=name, widths=1.5), static=True)
+        rec.send_columns(entity, step_times, rr.Scalars.columns(scalars=values))
+
+    ev = result.events
+    _text_columns(
+        rec,
+        "events",
+        np.array([e.step for e in ev], dtype=np.int64),
+        np.array([float(e.t_s) for e in ev]),
+        [f"{e.kind}: actor {e.actor} other {e.other} {e.detail}" for e in ev],
+        ["WARN" if e.kind in ("collision", "red_light") else "INFO" for e in ev],
+    )
+    mo = result.moments
+    _text_columns(
+        rec,
+        "trace",
+        np.array([int(m.get("step", 0)) for m in mo], dtype=np.int64),
+        np.array([float(m.get("t_s", 0.0) or 0.0) for m in mo]),
+        [f"{m.get('why')}: {m.get('detail', '')} | {m.get('rationale', '')}" for m in mo],
+        ["WARN" if m.get("why") == "collision" else "INFO" for m in mo],
+    )
+    rec.flush()
+    data = memory.drain_as_bytes()
+    rec.disconnect()
     with atomic_path(path) as tmp:
-        rec = rr.RecordingStream(APP_ID, recording_id=str(log.sha256)[:32] or None)
-        rec.save(tmp, default_blueprint=blueprint())
-        rec.send_recording_name(log.path.name)
-        rm = log.road_map
-        lanes = [rm.lane_points(i).astype(np.float32) for i in range(rm.n_lanes)]
-        rec.log("world/lanes", rr.LineStrips2D(lanes, colors=LANE_RGBA, radii=0.08), static=True)
-
-        _send_vehicles(rec, series, ego_id, [seq, t_s])
-        for role, cols in _claim_rows(series, steps_df, ego_id).items():
-            claim, counts = _claim_strips(series, cols, rm, log.meta.specs)
-            rgba = CLAIM_EGO_RGBA if role == "ego" else CLAIM_BINDING_RGBA
-            entity = f"world/claims/{role}"
-            rec.log(entity, rr.LineStrips2D.from_fields(colors=rgba, radii=0.05), static=True)
-            strips = rr.LineStrips2D.columns(strips=_strips_arrow(claim))
-            rec.send_columns(entity, times, strips.partition(counts))
-
-        origin, vec, show = _ego_force(series, steps_df, result.pairs, ego_id)
-        n_arrow = show.astype(np.int64)
-        rec.log(
-            "world/ego_force", rr.Arrows2D.from_fields(colors=FORCE_RGBA, radii=0.15), static=True
-        )
-        rec.send_columns(
-            "world/ego_force",
-            times,
-            rr.Arrows2D.columns(vectors=vec[show], origins=origin[show]).partition(n_arrow),
-        )
-
-        step_times = times
-        if len(steps_df) and "step" in steps_df and not np.array_equal(steps_df["step"], seq):
-            st = steps_df["step"].to_numpy(dtype=np.int64)
-            tt = (
-                steps_df["t_s"].to_numpy(dtype=np.float64)
-                if "t_s" in steps_df
-                else st * log.meta.dt_s
-            )
-            step_times = [rr.TimeColumn("step", sequence=st), rr.TimeColumn("time", duration=tt)]
-        for entity, col, name, rgba in SERIES:
-            if col not in steps_df or len(steps_df) == 0:
-                continue
-            values = _float_column(steps_df[col])
-            rec.log(entity, rr.SeriesLines(colors=rgba, names=name, widths=1.5), static=True)
-            rec.send_columns(entity, step_times, rr.Scalars.columns(scalars=values))
-
-        ev = result.events
-        _text_columns(
-            rec,
-            "events",
-            np.array([e.step for e in ev], dtype=np.int64),
-            np.array([float(e.t_s) for e in ev]),
-            [f"{e.kind}: actor {e.actor} other {e.other} {e.detail}" for e in ev],
-            ["WARN" if e.kind in ("collision", "red_light") else "INFO" for e in ev],
-        )
-        mo = result.moments
-        _text_columns(
-            rec,
-            "trace",
-            np.array([int(m.get("step", 0)) for m in mo], dtype=np.int64),
-            np.array([float(m.get("t_s", 0.0) or 0.0) for m in mo]),
-            [f"{m.get('why')}: {m.get('detail', '')} | {m.get('rationale', '')}" for m in mo],
-            ["WARN" if m.get("why") == "collision" else "INFO" for m in mo],
-        )
-        rec.flush()
-        rec.disconnect()
+        tmp.write_bytes(data)
     return path
