@@ -18,8 +18,7 @@ from typing import Any
 import pandas as pd
 
 from sffaudit import atomic
-from sffaudit.bench.backends import run_local, run_ray
-from sffaudit.bench.units import WorkUnit
+from sffaudit.bench.units import WorkUnit, run_unit
 from sffaudit.errors import ConfigError, InputFileError
 from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.provenance import git_commit
@@ -86,14 +85,19 @@ def execute(
     address: str | None = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the units on a local process pool or a Ray cluster; rows in the order of `units`."""
-    if backend == "local":
-        rows = run_local(units, workers=workers, on_done=on_done)
-    elif backend == "ray":
-        rows = run_ray(units, address=address, workers=workers, on_done=on_done)
-    else:
+    """Run the units on a local process pool or a Ray cluster (`sffaudit.parallel`, one
+    `run_unit` per unit; a unit is deterministic given its seed, so the backends give identical
+    rows); rows in the order of `units`, `on_done(row)` as each finishes."""
+    from sffaudit.parallel import run
+
+    if backend not in ("local", "ray"):
         raise ConfigError(f"--backend must be 'local' or 'ray', got {backend!r}.")
-    return rows
+    rows: list[dict[str, Any] | None] = [None] * len(units)
+    for i, row in run(run_unit, units, backend=backend, workers=workers, address=address):
+        rows[i] = row
+        if on_done:
+            on_done(row)
+    return rows  # type: ignore[return-value]
 
 
 def run_table(

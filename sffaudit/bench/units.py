@@ -1,6 +1,6 @@
 """A work unit of the benchmark grid: one whole run, recorded, audited and summarised.
 
-`run_unit` is what every backend (`sffaudit.bench.backends`) calls; a unit is deterministic given
+`run_unit` is what every backend (`sffaudit.parallel`) calls; a unit is deterministic given
 its seed, so the backends give identical rows. Resumable: a unit whose summary is on disk with the
 same run key (`WorkUnit.key`: policy, level, seed, steps, code version and the predictor
 checkpoint's SHA-256, everything that determines the run) is not redone; its log and summary are
