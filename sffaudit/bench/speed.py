@@ -43,11 +43,12 @@ def machine_description() -> str:
 
 
 def policy_cost_us(
-    policy: str, steps: int, seed: int = 0, aggression: str = "intermediate"
+    policy: str, steps: int, seed: int = 0, aggression: str = "intermediate", **params: object
 ) -> float:
     """Mean wall time of `decide()` per step [us] for an ego policy in the running town,
     without numba's compile and cache-load time (`progress.compile_seconds`: a rule's kernel
-    loads on its first use, which may fall on any step) and after 20 warm-up steps."""
+    loads on its first use, which may fall on any step) and after 20 warm-up steps; `params`
+    go to `make_policy` (e.g. claimed_sets="predictor")."""
     from sffaudit.policies import make_policy
     from sffaudit.progress import compile_seconds
     from sffaudit.record import scenario_config
@@ -55,7 +56,7 @@ def policy_cost_us(
 
     world = World(scenario_config(aggression))
     obs = world.reset(seed)
-    pol = make_policy(policy)
+    pol = make_policy(policy, **params)
     pol.reset(obs)
     spent = 0.0
     warmup = 20
@@ -195,6 +196,11 @@ def run_speed_bench(
             )
         except Exception as exc:  # a policy that is not available must not hide the others
             add(f"policy {policy}: decide()", "n/a", f"{type(exc).__name__}: {exc}")
+    try:  # the sff policy on the learned claims of the shipped checkpoint
+        us = policy_cost_us("sff", min(steps, 1000), claimed_sets="predictor")
+        add("policy sff-predictor: decide()", f"{us:,.0f} us/step")
+    except Exception as exc:
+        add("policy sff-predictor: decide()", "n/a", f"{type(exc).__name__}: {exc}")
     echo("measuring SUMO ...")
     sumo = sumo_steps_per_second(steps)
     sumo_fcd = sumo_steps_per_second(steps, fcd=True)

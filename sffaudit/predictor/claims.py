@@ -19,26 +19,27 @@ from typing import Any
 import numpy as np
 import torch
 
-from sffaudit.errors import ConfigError
 from sffaudit.log.roadmap import RoadMap
-from sffaudit.log.types import ActorStates
+from sffaudit.log.types import ActorStates, LightState
 from sffaudit.predictor.checkpoint import load_checkpoint
+from sffaudit.predictor.envelope import (
+    DEFAULT_Q_MPS,
+    edge_profiles,
+    envelope,
+    leader_caps,
+    light_caps,
+    mode_progress,
+)
 from sffaudit.predictor.features import KindTable, state_features
 from sffaudit.predictor.model import ClaimPredictor, headings, rollout
-from sffaudit.predictor.modes import (
-    infer,
-    mode_slices,
-    own_slice_count,
-    pair_common_slices,
-    stopped_after_s,
-)
+from sffaudit.predictor.modes import infer, pair_common_slices, stopped_after_s
 from sffaudit.predictor.raster import RasterConfig, StaticLayers, build_static_layers
 from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.lanes import LaneTable
 from sffaudit.sff.potential import spacetime_kernel
-from sffaudit.sff.procedure import build_rows, poses
+from sffaudit.sff.procedure import build_rows, path_poses, poses
 
 
 def predict_trajectories(
@@ -171,20 +172,22 @@ def predictor_rho_for_accels(
     reaction_s: np.ndarray | float | None = None, ego_path: np.ndarray | None = None,
     model: ClaimPredictor, static: StaticLayers, road_map: RoadMap,
     kinds: KindTable | None = None, lights: np.ndarray | None = None,
-    light_ids: np.ndarray | None = None,
-    combine: str = "max",
+    light_ids: np.ndarray | None = None, q_mps: float = DEFAULT_Q_MPS,
+    predicted: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """`sffaudit.sff.ego_rho_for_accels` with the OTHER actors' claims from the predictor.
 
     rho (C, N) [m^2 s] between the ego's braking procedure holding candidate acceleration
     accels_mps2[c] during its reaction time (along `lanes` and `ego_path` for brake-along-lane,
-    as in `ego_rho_for_accels`) and each actor's predicted modes within prune_radius_m,
-    combined over the modes by `combine`: "max" (largest mode overlap) or "expected"
-    (probability-weighted sum). 0 for the ego's column and actors out of reach. brake_mps2 (N,)
-    [m/s^2] (only the ego's entry is used); reaction_s (N,) or scalar [s]; static: the
-    checkpoint's `StaticLayers` of `road_map` (built once); kinds: per-kind table (brakes are
-    not used here; wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,).
-    One raster + CNN pass over the nearby actors (a few ms for 10-20 of them)."""
+    as in `ego_rho_for_accels`) and each other actor's calibrated claim within prune_radius_m
+    (`sffaudit.predictor.envelope`: the likely modes' progress widened by q_mps [m/s] per
+    second, capped at the car ahead and at red stop lines, braking to a stop at the actor's
+    brake_mps2 after the horizon, along its lane), the largest over the actor's claim rows.
+    0 for the ego's column and actors out of reach. brake_mps2 (N,) [m/s^2]; reaction_s (N,)
+    or scalar [s]; static: the checkpoint's `StaticLayers` of `road_map`; kinds: per-kind
+    table (wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,);
+    predicted: (progress (N, M, H) [m], prob (N, M)) if already inferred (rows of `states`;
+    only the nearby ones are read), else one raster + CNN pass over the nearby actors."""
     acc = np.asarray(accels_mps2, dtype=np.float64).reshape(-1)
     n, c = states.n, acc.shape[0]
     out = np.zeros((c, n))
@@ -195,83 +198,111 @@ def predictor_rho_for_accels(
         return out
     kinds = kinds or KindTable.from_specs(None)
     mcfg = model.config
-    m_modes, h = mcfg.n_modes, mcfg.horizon
+    dt_lab = mcfg.label_dt_s
+    brake = np.broadcast_to(np.asarray(brake_mps2, dtype=np.float64), (n,))
     react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
                                        dtype=np.float64), (n,))
-    # the ego's procedure rows, one per candidate
-    e = np.full(c, ego_row)
     along = config.procedure == "brake-along-lane" and lanes is not None
+    # the ego's procedure rows (one per candidate), then the others' frames (one per actor)
+    e = np.full(c, ego_row)
     ego = build_rows(
         x=states.x[e], y=states.y[e], yaw=states.yaw[e], v=states.speed[e], a=acc,
         length_m=states.length[e], width_m=states.width[e], lane=states.lane[e],
         t0_s=np.full(c, float(t0_s)), reaction_s=react[e].astype(np.float64),
-        brake_mps2=np.asarray(brake_mps2, dtype=np.float64)[e], margin_m=config.margin_m,
-        along_lane=along, lanes=lanes if along else None,
+        brake_mps2=brake[e], margin_m=config.margin_m, along_lane=along,
+        lanes=lanes if along else None,
         paths={i: ego_path for i in range(c)} if (ego_path is not None and along) else None,
     )
-    # the others' modes
-    crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
-    feats = state_features(
-        states.kind[near], states.speed[near], states.accel[near], states.steer[near],
-        states.length[near], states.width[near], states.lane[near], states.flags[near],
-        road_map, kinds,
+    oth = build_rows(
+        x=states.x[near], y=states.y[near], yaw=states.yaw[near], v=states.speed[near],
+        a=np.zeros(near.shape[0]), length_m=states.length[near], width_m=states.width[near],
+        lane=states.lane[near], t0_s=np.full(near.shape[0], float(t0_s)),
+        reaction_s=np.zeros(near.shape[0]), brake_mps2=brake[near], margin_m=config.margin_m,
+        along_lane=lanes is not None, lanes=lanes,
     )
-    accel, prob = infer(model, crops, feats)
-    rep = np.repeat(near, m_modes)
-    hl = 0.5 * states.length[rep] + config.margin_m
-    hw = 0.5 * states.width[rep] + config.margin_m
-    t0 = np.full(rep.shape[0], float(t0_s))
-    k_pred = own_slice_count(config, h, mcfg.label_dt_s)
-    pred = mode_slices(states.x[rep], states.y[rep], states.yaw[rep], states.speed[rep],
-                       accel.reshape(-1, h, 2), t0, np.hypot(hl, hw), mcfg.label_dt_s, config,
-                       k_pred)
-    # candidate (ego c, mode row r) pairs whose reach discs overlap
+    if predicted is None:
+        crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
+        feats = state_features(
+            states.kind[near], states.speed[near], states.accel[near], states.steer[near],
+            states.length[near], states.width[near], states.lane[near], states.flags[near],
+            road_map, kinds,
+        )
+        accel, prob = infer(model, crops, feats)
+        progress = mode_progress(accel, states.speed[near], dt_lab)
+    else:
+        progress, prob = predicted[0][near], predicted[1][near]
+    lo, hi = envelope(progress, prob, q_mps, dt_lab)
+    cap = np.minimum(
+        leader_caps(states.x[near], states.y[near], states.yaw[near], states.length[near], hi,
+                    np.ones(near.shape[0], dtype=bool)),
+        light_caps(oth.lane if lanes is not None else np.full(near.shape[0], -1), oth.s0,
+                   states.speed[near], states.length[near], brake[near], road_map.stop_lane,
+                   road_map.stop_s, stop_light_states(road_map, lights, light_ids))[:, None],
+    )
+    dt = config.dt_claim_s
+    k0 = int(first_slice(t0_s, dt))
+    k_count = int(np.floor(config.max_horizon_s / dt + 1e-9)) + 2
+    tau = np.maximum((k0 + np.arange(k_count)) * dt - float(t0_s), 0.0)
+    sigma, stop_after = edge_profiles(lo, hi, cap, states.speed[near], brake[near], dt_lab, tau)
+    rows_n = sigma.shape[1]
+    rep = np.repeat(np.arange(near.shape[0]), rows_n)  # claim row -> index into near
+    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sigma.reshape(-1, k_count), rep)
+    hl, hw = oth.half_len[rep], oth.half_wid[rep]
+    stop_t = float(t0_s) + stop_after.reshape(-1)
+    reach = (np.hypot(pcx - states.x[near][rep, None], pcy - states.y[near][rep, None]).max(1)
+             + np.hypot(hl, hw))
+    # candidate (ego c, claim row r) pairs whose reach discs overlap
     r_count = rep.shape[0]
     ic = np.repeat(np.arange(c), r_count)
     ir = np.tile(np.arange(r_count), c)
-    d2 = (states.x[rep][ir] - states.x[ego_row]) ** 2 + (states.y[rep][ir]
-                                                        - states.y[ego_row]) ** 2
-    ok = d2 < (pred.reach_m[ir] + ego.reach_m[ic]) ** 2
+    d2 = dx[near][rep][ir] ** 2 + dy[near][rep][ir] ** 2
+    ok = d2 < (reach[ir] + ego.reach_m[ic]) ** 2
     ic, ir = ic[ok], ir[ok]
     if ic.shape[0] == 0:
         return out
-    dt = config.dt_claim_s
-    k0 = int(first_slice(t0_s, dt))
-    n_common = pair_common_slices(ego.stop_t_s[ic], pred.stop_t_s[ir], t0[ir], config)
-    k_count = int(max(n_common.max(), 1))
-    if k_count > k_pred:  # the ego's procedure outlasts the predicted horizon: hold further
-        pred = mode_slices(states.x[rep], states.y[rep], states.yaw[rep], states.speed[rep],
-                           accel.reshape(-1, h, 2), t0, np.hypot(hl, hw), mcfg.label_dt_s,
-                           config, k_count)
-    tau = np.broadcast_to((k0 + np.arange(k_count)) * dt - float(t0_s), (c, k_count))
-    ecx, ecy, ecyaw = poses(ego, lanes if along else None, config.blend_m, tau)
-    cx = np.concatenate([ecx, pred.cx[:, :k_count]])
-    cy = np.concatenate([ecy, pred.cy[:, :k_count]])
-    cyaw = np.concatenate([ecyaw, pred.cyaw[:, :k_count]])
-    rho, _ = spacetime_kernel(cx, cy, cyaw, np.concatenate([ego.half_len, hl]),
-                              np.concatenate([ego.half_wid, hw]), ic, c + ir, n_common, dt)
-    col = rep[ir]
-    if combine == "max":
-        np.maximum.at(out, (ic, col), rho)
-    elif combine == "expected":
-        np.add.at(out, (ic, col), prob.reshape(-1)[ir] * rho)
-    else:
-        raise ConfigError(f"combine is {combine!r}; use 'max' or 'expected'.")
+    n_common = np.minimum(
+        pair_common_slices(ego.stop_t_s[ic], stop_t[ir], np.full(ir.shape[0], float(t0_s)),
+                           config), k_count)
+    kc = int(max(n_common.max(), 1))
+    etau = np.broadcast_to(tau[:kc], (c, kc))
+    ecx, ecy, ecyaw = poses(ego, lanes if along else None, config.blend_m, etau)
+    rho, _ = spacetime_kernel(
+        np.concatenate([ecx, pcx[:, :kc]]), np.concatenate([ecy, pcy[:, :kc]]),
+        np.concatenate([ecyaw, pcyaw[:, :kc]]), np.concatenate([ego.half_len, hl]),
+        np.concatenate([ego.half_wid, hw]), ic, c + ir, n_common, dt,
+    )
+    np.maximum.at(out, (ic, near[rep[ir]]), rho)
     return out
+
+
+def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
+                      light_ids: np.ndarray | None) -> np.ndarray:
+    """(S,) LightState of each stop line's signal group (OFF when unsignalised or unknown)."""
+    sig = road_map.stop_signal.astype(np.int64)
+    out = np.full(sig.shape[0], int(LightState.OFF), dtype=np.int64)
+    if lights is None or light_ids is None or sig.shape[0] == 0 or len(light_ids) == 0:
+        return out
+    ids = np.asarray(light_ids, dtype=np.int64)
+    table = np.full(max(int(ids.max()), int(sig.max())) + 1, int(LightState.OFF), np.int64)
+    table[ids] = np.asarray(lights, dtype=np.int64)
+    return np.where(sig >= 0, table[np.maximum(sig, 0)], out)
 
 
 class PredictorClaims:
     """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
 
     `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None)` loads the checkpoint
-    (weights only) and draws the map's raster layers once; `rho_for_accels` has the signature
-    of `sffaudit.sff.ego_rho_for_accels` (plus optional lights) and returns (C, N) rho."""
+    (weights only), its calibrated widening `q_mps` (info `claims.q_mps` of the .json, written
+    by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the map's raster
+    layers once; `rho_for_accels` has the signature of `sffaudit.sff.ego_rho_for_accels`
+    (plus optional lights) and returns (C, N) rho."""
 
-    __slots__ = ("kinds", "model", "road_map", "static")
+    __slots__ = ("kinds", "model", "q_mps", "road_map", "static")
 
     def __init__(self, checkpoint_path: str, road_map: RoadMap,
                  vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None) -> None:
-        self.model, raster, _ = load_checkpoint(checkpoint_path)
+        self.model, raster, info = load_checkpoint(checkpoint_path)
+        self.q_mps = float(info.get("claims", {}).get("q_mps", DEFAULT_Q_MPS))
         self.road_map = road_map
         self.static = build_static_layers(road_map, raster)
         self.kinds = KindTable.from_specs(vehicle_specs)
@@ -281,12 +312,11 @@ class PredictorClaims:
         ego_row: int, accels_mps2: np.ndarray, brake_mps2: np.ndarray, t0_s: float,
         reaction_s: np.ndarray | float | None = None, ego_path: np.ndarray | None = None,
         lights: np.ndarray | None = None, light_ids: np.ndarray | None = None,
-        combine: str = "max",
     ) -> np.ndarray:
         """(C, N) rho [m^2 s]; see `predictor_rho_for_accels`."""
         return predictor_rho_for_accels(
             states, lanes, config, ego_row=ego_row, accels_mps2=accels_mps2,
             brake_mps2=brake_mps2, t0_s=t0_s, reaction_s=reaction_s, ego_path=ego_path,
             model=self.model, static=self.static, road_map=self.road_map, kinds=self.kinds,
-            lights=lights, light_ids=light_ids, combine=combine,
+            lights=lights, light_ids=light_ids, q_mps=self.q_mps,
         )

@@ -151,16 +151,31 @@ def poses(
     each (R, K).
     """
     sel = np.arange(rows.m) if sel is None else sel
-    if x is None:
-        px, py, yaw, v = rows.x[sel], rows.y[sel], rows.yaw[sel], rows.v[sel]
-    else:
-        px, py, yaw, v = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+    px, v = (rows.x[sel], rows.v[sel]) if x is None else (x[:, 0], x[:, 3])
     xp = ns(px, tau_s)
     conv = (lambda q: xp.as_tensor(q)) if xp is not np else (lambda q: q)
     a, r, b = conv(rows.a[sel]), conv(rows.reaction_s[sel]), conv(rows.brake_mps2[sel])
     if xp is not np:
         v = xp.clip(v, 0.0, None)
     sigma = profile.distance(v[:, None], a[:, None], r[:, None], b[:, None], tau_s)
+    return path_poses(rows, lanes, blend_m, sigma, sel, x, tabs, frame)
+
+
+def path_poses(
+    rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, sigma: Any,
+    sel: np.ndarray | None = None, x: Any = None, tabs: Mapping[str, Any] | None = None,
+    frame: tuple[Any, Any, Any] | None = None,
+) -> tuple[Any, Any, Any]:
+    """Footprint centres and headings after travelling sigma (R, K) [m] along each row's path
+    (brake-along-lane rows) or heading (the others); the geometry of `poses` for any
+    distance profile (the learned claims pass theirs). Arguments as in `poses`."""
+    sel = np.arange(rows.m) if sel is None else sel
+    if x is None:
+        px, py, yaw = rows.x[sel], rows.y[sel], rows.yaw[sel]
+    else:
+        px, py, yaw = x[:, 0], x[:, 1], x[:, 2]
+    xp = ns(px, sigma)
+    conv = (lambda q: xp.as_tensor(q)) if xp is not np else (lambda q: q)
     cos_h, sin_h = xp.cos(yaw), xp.sin(yaw)
     sx = px[:, None] + sigma * cos_h[:, None]
     sy = py[:, None] + sigma * sin_h[:, None]
