@@ -246,7 +246,13 @@ def predictor_rho_for_accels(
     sigma, stop_after = edge_profiles(lo, hi, cap, states.speed[near], brake[near], dt_lab, tau)
     rows_n = sigma.shape[1]
     rep = np.repeat(np.arange(near.shape[0]), rows_n)  # claim row -> index into near
-    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sigma.reshape(-1, k_count), rep)
+    # lane poses re-anchored at the actor's own pose: the lane frame's reconstruction of
+    # "now" (off by up to millimetres) must not make a standing queue touch its neighbours
+    sig = np.concatenate([np.zeros((rep.shape[0], 1)), sigma.reshape(-1, k_count)], axis=1)
+    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sig, rep)
+    pcx = pcx[:, 1:] - pcx[:, :1] + states.x[near][rep, None]
+    pcy = pcy[:, 1:] - pcy[:, :1] + states.y[near][rep, None]
+    pcyaw = pcyaw[:, 1:] - pcyaw[:, :1] + states.yaw[near][rep, None]
     hl, hw = oth.half_len[rep], oth.half_wid[rep]
     stop_t = float(t0_s) + stop_after.reshape(-1)
     reach = (np.hypot(pcx - states.x[near][rep, None], pcy - states.y[near][rep, None]).max(1)
@@ -288,24 +294,85 @@ def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
     return np.where(sig >= 0, table[np.maximum(sig, 0)], out)
 
 
+def shift_progress(progress: np.ndarray, elapsed_s: float, dt_s: float) -> np.ndarray:
+    """Progress profiles (B, M, H) [m] at t = (i + 1) dt_s after an inference, re-based to
+    elapsed_s [s] later: P(elapsed + t) - P(elapsed), linear between the points (P(0) = 0)
+    and continued at the last interval's speed past the horizon."""
+    b, m, h = progress.shape
+    p = np.concatenate([np.zeros((b, m, 1)), progress], axis=2)  # t = 0 .. H dt
+    v_end = (p[..., -1] - p[..., -2]) / dt_s
+
+    def at(t: np.ndarray) -> np.ndarray:
+        idx = np.clip(t / dt_s, 0.0, h)
+        i0 = np.minimum(np.floor(idx).astype(np.int64), h - 1)
+        f = idx - i0
+        inside = p[..., i0] * (1.0 - f) + p[..., i0 + 1] * f
+        return inside + v_end[..., None] * np.clip(t - h * dt_s, 0.0, None)
+
+    t = (np.arange(h) + 1.0) * dt_s
+    return at(t + elapsed_s) - at(np.array([elapsed_s]))
+
+
 class PredictorClaims:
     """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
 
-    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None)` loads the checkpoint
-    (weights only), its calibrated widening `q_mps` (info `claims.q_mps` of the .json, written
-    by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the map's raster
-    layers once; `rho_for_accels` has the signature of `sffaudit.sff.ego_rho_for_accels`
-    (plus optional lights) and returns (C, N) rho."""
+    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None, infer_every_s=0.2)` loads
+    the checkpoint (weights only), its calibrated widening `q_mps` (info `claims.q_mps` of the
+    .json, written by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the
+    map's raster layers once; `rho_for_accels` has the signature of
+    `sffaudit.sff.ego_rho_for_accels` (plus optional lights) and returns (C, N) rho.
+    Inference: one batched raster + CNN pass over every nearby actor at most every
+    infer_every_s [s] (and whenever an actor without a prediction comes near); in between,
+    each actor's predicted progress is re-based to the elapsed time (`shift_progress`), while
+    envelope, caps, stop and lane poses are rebuilt from the current states every call.
+    infer_every_s = 0 infers at every call."""
 
-    __slots__ = ("kinds", "model", "q_mps", "road_map", "static")
+    __slots__ = ("_cache", "infer_every_s", "kinds", "model", "q_mps", "road_map", "static")
 
     def __init__(self, checkpoint_path: str, road_map: RoadMap,
-                 vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+                 vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None,
+                 infer_every_s: float = 0.2) -> None:
         self.model, raster, info = load_checkpoint(checkpoint_path)
         self.q_mps = float(info.get("claims", {}).get("q_mps", DEFAULT_Q_MPS))
         self.road_map = road_map
         self.static = build_static_layers(road_map, raster)
         self.kinds = KindTable.from_specs(vehicle_specs)
+        self.infer_every_s = float(infer_every_s)
+        self._cache: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _predicted(self, states: ActorStates, near: np.ndarray, t0_s: float,
+                   lights: np.ndarray | None, light_ids: np.ndarray | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(progress (N, M, H) [m], prob (N, M)) for the rows `near` of `states` (others 0)."""
+        cfg = self.model.config
+        n = states.n
+        progress = np.zeros((n, cfg.n_modes, cfg.horizon))
+        prob = np.zeros((n, cfg.n_modes))
+        if near.shape[0] == 0:
+            return progress, prob
+        ids = states.id[near]
+        c = self._cache
+        fresh = (c is None or not (0.0 <= t0_s - c[0] < self.infer_every_s - 1e-9)
+                 or not np.isin(ids, c[1]).all())
+        if fresh:
+            crops = rasterize_states(self.static, states, rows=near, lights=lights,
+                                     light_ids=light_ids)
+            feats = state_features(
+                states.kind[near], states.speed[near], states.accel[near], states.steer[near],
+                states.length[near], states.width[near], states.lane[near],
+                states.flags[near], self.road_map, self.kinds,
+            )
+            accel, p_near = infer(self.model, crops, feats)
+            prog_near = mode_progress(accel, states.speed[near], cfg.label_dt_s)
+            order = np.argsort(ids)
+            self._cache = (float(t0_s), ids[order], prog_near[order], p_near[order])
+        else:
+            t_c, c_ids, c_prog, c_prob = c
+            at = np.searchsorted(c_ids, ids)
+            prog_near = shift_progress(c_prog[at], t0_s - t_c, cfg.label_dt_s)
+            p_near = c_prob[at]
+        progress[near], prob[near] = prog_near, p_near
+        return progress, prob
 
     def rho_for_accels(
         self, states: ActorStates, lanes: LaneTable | None, config: SffConfig, *,
@@ -314,9 +381,13 @@ class PredictorClaims:
         lights: np.ndarray | None = None, light_ids: np.ndarray | None = None,
     ) -> np.ndarray:
         """(C, N) rho [m^2 s]; see `predictor_rho_for_accels`."""
+        dx, dy = states.x - states.x[ego_row], states.y - states.y[ego_row]
+        near = np.flatnonzero(dx * dx + dy * dy <= config.prune_radius_m**2)
+        near = near[near != ego_row]
+        predicted = self._predicted(states, near, float(t0_s), lights, light_ids)
         return predictor_rho_for_accels(
             states, lanes, config, ego_row=ego_row, accels_mps2=accels_mps2,
             brake_mps2=brake_mps2, t0_s=t0_s, reaction_s=reaction_s, ego_path=ego_path,
             model=self.model, static=self.static, road_map=self.road_map, kinds=self.kinds,
-            lights=lights, light_ids=light_ids, q_mps=self.q_mps,
+            lights=lights, light_ids=light_ids, q_mps=self.q_mps, predicted=predicted,
         )

@@ -52,7 +52,8 @@ class SffPolicy:
     "comfort", the vehicle_specs brake of every actor's safety procedure; claimed_sets:
     "procedure" (the hand-written safety procedure) or "predictor" (the other actors' claims
     from the learned predictor, `predictor_path`, by default the shipped checkpoint; the ego's
-    own claim stays its braking procedure); any `SffTuning` field.
+    own claim stays its braking procedure; `predictor_every_s` [s]: how often it infers,
+    `PredictorClaims`); any `SffTuning` field.
     """
 
     name = "sff"
@@ -65,6 +66,7 @@ class SffPolicy:
         brake: str = "max",
         claimed_sets: str = "procedure",
         predictor_path: str | None = None,
+        predictor_every_s: float = 0.2,
         **tuning: Any,
     ) -> None:
         if claimed_sets not in ("procedure", "predictor"):
@@ -104,10 +106,13 @@ class SffPolicy:
             "brake": brake,
             "claimed_sets": claimed_sets,
             "predictor_path": predictor_path,
+            **({"predictor_every_s": float(predictor_every_s)} if claimed_sets == "predictor"
+               else {}),
             **dataclasses.asdict(self.tuning),
         }
         self.claimed_sets = claimed_sets
         self.predictor_path = predictor_path
+        self.predictor_every_s = float(predictor_every_s)
         self._rules = self.tuning.rule_params(self.config, ego_reaction_s, other_reaction_s)
         self._predictor: Any = None
         self._lanes: LaneTable | None = None
@@ -125,7 +130,9 @@ class SffPolicy:
             if self.claimed_sets == "predictor":
                 from sffaudit.predictor.claims import PredictorClaims
 
-                self._predictor = PredictorClaims(self.predictor_path, rm, obs.vehicle_specs)
+                self._predictor = PredictorClaims(
+                    self.predictor_path, rm, obs.vehicle_specs, self.predictor_every_s
+                )
         specs = obs.vehicle_specs
         kinds = [int(k) for k in specs]
         size = max(max(kinds), int(ActorKind.OTHER)) + 1
