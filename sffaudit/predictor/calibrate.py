@@ -34,6 +34,7 @@ from sffaudit.predictor.envelope import (
     envelope,
     mode_progress,
 )
+from sffaudit.predictor.evaluate import evaluate_dataset
 from sffaudit.predictor.modes import infer
 from sffaudit.sff import profile
 
@@ -75,8 +76,10 @@ def calibrate_checkpoint(checkpoint: str | Path, paths: Sequence[str | Path],
 
 
 def coverage_table(checkpoint: str | Path, paths: Sequence[str | Path],
-                   step_stride: int = 20) -> pd.DataFrame:
-    """Per aggression level (and "all"): samples, coverage, area_ratio (module doc)."""
+                   step_stride: int = 20, with_accuracy: bool = False) -> pd.DataFrame:
+    """Per aggression level (and "all"): samples, coverage, area_ratio (module doc), q_mps;
+    with_accuracy: also minADE_3s of the predictor and of constant velocity on the same
+    samples (`evaluate.evaluate_dataset`) and the predictor's improvement over it."""
     model, ds, prog, prob, actual = _progress(checkpoint, paths, step_stride)
     _, _, info = load_checkpoint(checkpoint)
     q = float(info.get("claims", {}).get("q_mps", 0.0))
@@ -102,7 +105,22 @@ def coverage_table(checkpoint: str | Path, paths: Sequence[str | Path],
     ]
     out = pd.DataFrame(rows)
     out["q_mps"] = q
+    if with_accuracy:
+        ev = evaluate_dataset(model, ds)
+        piv = ev.pivot(index="aggression", columns="method", values="minADE_3s")
+        out["minADE_3s"] = out.aggression.map(piv["predictor"])
+        out["cv_minADE_3s"] = out.aggression.map(piv["cv"])
+        out["better_than_cv"] = 1.0 - out.minADE_3s / out.cv_minADE_3s
     return out
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """A Markdown table of `df` (floats with 3 decimals)."""
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    for _, r in df.iterrows():
+        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in r]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -115,8 +133,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         q = calibrate_checkpoint(args.checkpoint, sorted(args.calibrate.glob("*.mcap")))
         print(f"q_mps {q:.4f} written to {config_path(args.checkpoint)}")
     if args.evaluate:
-        tab = coverage_table(args.checkpoint, sorted(args.evaluate.glob("*.mcap")))
-        print(tab.to_markdown(index=False, floatfmt=".3f"))
+        tab = coverage_table(args.checkpoint, sorted(args.evaluate.glob("*.mcap")),
+                             with_accuracy=True)
+        print(markdown(tab))
 
 
 if __name__ == "__main__":

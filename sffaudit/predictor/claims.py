@@ -246,17 +246,12 @@ def predictor_rho_for_accels(
     sigma, stop_after = edge_profiles(lo, hi, cap, states.speed[near], brake[near], dt_lab, tau)
     rows_n = sigma.shape[1]
     rep = np.repeat(np.arange(near.shape[0]), rows_n)  # claim row -> index into near
-    # lane poses re-anchored at the actor's own pose: the lane frame's reconstruction of
-    # "now" (off by up to millimetres) must not make a standing queue touch its neighbours
-    sig = np.concatenate([np.zeros((rep.shape[0], 1)), sigma.reshape(-1, k_count)], axis=1)
-    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sig, rep)
-    pcx = pcx[:, 1:] - pcx[:, :1] + states.x[near][rep, None]
-    pcy = pcy[:, 1:] - pcy[:, :1] + states.y[near][rep, None]
-    pcyaw = pcyaw[:, 1:] - pcyaw[:, :1] + states.yaw[near][rep, None]
     hl, hw = oth.half_len[rep], oth.half_wid[rep]
     stop_t = float(t0_s) + stop_after.reshape(-1)
-    reach = (np.hypot(pcx - states.x[near][rep, None], pcy - states.y[near][rep, None]).max(1)
-             + np.hypot(hl, hw))
+    sigma = sigma.reshape(-1, k_count)
+    # a sound reach: a footprint moves at most its path length (a chord is no longer than
+    # its arc) plus the lateral offset it blends out
+    reach = sigma.max(axis=1) + np.abs(oth.d0[rep]) + np.hypot(hl, hw)
     # candidate (ego c, claim row r) pairs whose reach discs overlap
     r_count = rep.shape[0]
     ic = np.repeat(np.arange(c), r_count)
@@ -270,14 +265,23 @@ def predictor_rho_for_accels(
         pair_common_slices(ego.stop_t_s[ic], stop_t[ir], np.full(ir.shape[0], float(t0_s)),
                            config), k_count)
     kc = int(max(n_common.max(), 1))
+    used, ir = np.unique(ir, return_inverse=True)  # pose only the rows some pair needs
+    # lane poses re-anchored at the actor's own pose: the lane frame's reconstruction of
+    # "now" (off by up to millimetres) must not make a standing queue touch its neighbours
+    sig = np.concatenate([np.zeros((used.shape[0], 1)), sigma[used, :kc]], axis=1)
+    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sig, rep[used])
+    own = near[rep[used]]
+    pcx = pcx[:, 1:] - pcx[:, :1] + states.x[own][:, None]
+    pcy = pcy[:, 1:] - pcy[:, :1] + states.y[own][:, None]
+    pcyaw = pcyaw[:, 1:] - pcyaw[:, :1] + states.yaw[own][:, None]
     etau = np.broadcast_to(tau[:kc], (c, kc))
     ecx, ecy, ecyaw = poses(ego, lanes if along else None, config.blend_m, etau)
     rho, _ = spacetime_kernel(
-        np.concatenate([ecx, pcx[:, :kc]]), np.concatenate([ecy, pcy[:, :kc]]),
-        np.concatenate([ecyaw, pcyaw[:, :kc]]), np.concatenate([ego.half_len, hl]),
-        np.concatenate([ego.half_wid, hw]), ic, c + ir, n_common, dt,
+        np.concatenate([ecx, pcx]), np.concatenate([ecy, pcy]), np.concatenate([ecyaw, pcyaw]),
+        np.concatenate([ego.half_len, hl[used]]), np.concatenate([ego.half_wid, hw[used]]),
+        ic, c + ir, n_common, dt,
     )
-    np.maximum.at(out, (ic, near[rep[ir]]), rho)
+    np.maximum.at(out, (ic, own[ir]), rho)
     return out
 
 

@@ -115,9 +115,55 @@ def _busy_states():
     )
 
 
+def _envelope_rows(mc, model, states, near, cfg, t0, q, brake):
+    """ModeClaims `mc` (rows of the actors `near`, 4 per actor) with every row replaced by the
+    calibrated envelope claim, posed independently: on the straight lanes of `cross_map` an
+    actor on its centre line moves along its heading."""
+    import dataclasses
+
+    from sffaudit.predictor.envelope import (
+        edge_profiles,
+        envelope,
+        leader_caps,
+        mode_progress,
+    )
+    from sffaudit.predictor.features import KindTable, state_features
+    from sffaudit.predictor.modes import infer
+    from sffaudit.predictor.raster_states import rasterize_states
+
+    c = mc.claims
+    static = build_static_layers(cross_map(), RasterConfig(size_px=32, res_m=1.0,
+                                                           origin_col_px=8))
+    crops = rasterize_states(static, states, rows=near)
+    feats = state_features(states.kind[near], states.speed[near], states.accel[near],
+                           states.steer[near], states.length[near], states.width[near],
+                           states.lane[near], states.flags[near], cross_map(),
+                           KindTable.from_specs(None))
+    accel, prob = infer(model, crops, feats)
+    dt_lab = model.config.label_dt_s
+    lo, hi = envelope(mode_progress(accel, states.speed[near], dt_lab), prob, q, dt_lab)
+    cap = leader_caps(states.x[near], states.y[near], states.yaw[near], states.length[near],
+                      hi, np.ones(near.shape[0], bool))
+    tau = np.maximum(c.t_s - t0, 0.0)
+    sigma, stop_after = edge_profiles(lo, hi, cap, states.speed[near], brake[near], dt_lab, tau)
+    sig = sigma.reshape(-1, tau.shape[0])
+    r = np.repeat(near, 4)
+    center = np.stack([states.x[r, None] + sig * np.cos(states.yaw[r, None]),
+                       states.y[r, None] + sig * np.sin(states.yaw[r, None])], -1)
+    stop = t0 + stop_after.reshape(-1)
+    hd = np.hypot(c.half_len, c.half_wid)
+    reach = sig.max(1) + hd
+    aabb = np.stack([center[..., 0].min(1) - hd, center[..., 1].min(1) - hd,
+                     center[..., 0].max(1) + hd, center[..., 1].max(1) + hd], 1)
+    claims = dataclasses.replace(
+        c, center=center, yaw=np.broadcast_to(states.yaw[r, None], sig.shape).copy(),
+        stop_t_s=stop, end_t_s=np.minimum(stop + cfg.tail_s, t0 + cfg.max_horizon_s),
+        reach_m=reach, aabb=aabb)
+    return dataclasses.replace(mc, claims=claims)
+
+
 @pytest.mark.parametrize("procedure", ["brake-straight", "brake-along-lane"])
-@pytest.mark.parametrize("combine", ["max", "expected"])
-def test_fast_path_equals_sff_potential_on_the_same_claims(procedure, combine):
+def test_fast_path_equals_sff_potential_on_the_same_claims(procedure):
     from sffaudit.sff import build_lane_table, claimed_sets
 
     model = _random_model()
@@ -128,16 +174,18 @@ def test_fast_path_equals_sff_potential_on_the_same_claims(procedure, combine):
     accels = np.array([-3.0, 0.0, 1.5])
     brake = np.full(states.n, 6.0)
     t0 = 2.03
+    q = 0.5
     static = build_static_layers(road, RasterConfig(size_px=32, res_m=1.0, origin_col_px=8))
     got = predictor_rho_for_accels(
         states, lanes, cfg, ego_row=0, accels_mps2=accels, brake_mps2=brake, t0_s=t0,
         reaction_s=0.5, ego_path=np.array([0]), model=model, static=static, road_map=road,
-        combine=combine,
+        q_mps=q,
     )
     assert got.shape == (3, 5) and np.all(got[:, 0] == 0)
-    # reference: the colleague's torch predictor claims + SFF's own procedure claims
+    # reference: claim rows posed by hand + SFF's own procedure claims and exact potential
     mc_all = predictor_claims(model, static, states, road, cfg, t0_s=t0)
-    mc = _drop_actor(mc_all, 0)
+    mc = _envelope_rows(_drop_actor(mc_all, 0), model, states, np.arange(1, 5), cfg, t0, q,
+                        brake)
     want = np.zeros((3, 5))
     for c, a in enumerate(accels):
         ego_states = states.take([0]).replace(accel=np.array([a]))
@@ -147,12 +195,7 @@ def test_fast_path_equals_sff_potential_on_the_same_claims(procedure, combine):
         merged = _merged_claims(ego, mc, cfg)
         pairs = np.stack([np.zeros(mc.claims.n, np.int64), 1 + np.arange(mc.claims.n)], 1)
         rho = potential(merged, pairs)
-        col = mc.actor_row
-        if combine == "max":
-            np.maximum.at(want[c], col, rho)
-        else:
-            np.add.at(want[c], col, mc.prob * rho)
+        np.maximum.at(want[c], mc.actor_row, rho)
     assert want[:, 1].max() > 0 and want[:, 4].max() == 0  # the lead car overlaps, far one not
     np.testing.assert_allclose(got, want, rtol=2e-3, atol=1e-3)
-    # the class wraps the same call
     assert np.all(got[0] <= got[2] + 1e-9)  # accelerating into the lead car claims no less
