@@ -17,6 +17,14 @@ from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.report.images import new_figure
 from sffaudit.report.stats import mean_ci95
 
+# The paper's columns none / autopilot / RSS / SFF; its SFF drives on LEARNED claimed sets, so
+# its values sit beside our `sff-predictor` row, not beside `sff` (procedure claims, ours).
+PAPER_POLICIES = ("none", "autopilot", "rss", "sff-predictor")
+# How the Markdown table names a policy (the CSV keeps the run key).
+POLICY_LABELS = {
+    "sff": "sff (procedure claims, ours)",
+    "sff-predictor": "sff-predictor (learned claims, the paper's method)",
+}
 # Suk, Kim et al. (NeurIPS 2022 ML4AD), Table 1: means of 50 iterations of 5000 steps.
 PAPER_TABLE1: Mapping[tuple[str, str], Mapping[str, float]] = {
     (p, lv): {"arrivals": a, "accident_free_steps": s}
@@ -26,7 +34,7 @@ PAPER_TABLE1: Mapping[tuple[str, str], Mapping[str, float]] = {
         ("intermediate", (0.18, 0.78, 0.26, 1.24), (337, 1436, 2173, 2050)),
         ("high", (0.06, 0.52, 0.44, 1.00), (318, 1332, 2594, 1886)),
     )
-    for p, a, s in zip(POLICIES, row_a, row_s, strict=True)
+    for p, a, s in zip(PAPER_POLICIES, row_a, row_s, strict=True)
 }
 
 HEADLINE = ("arrivals", "accident_free_steps")
@@ -111,7 +119,8 @@ def table_markdown(table: pd.DataFrame) -> str:
         "# Benchmark: policies x aggression levels",
         "",
         "Means over runs with 95 % confidence half-widths (Student t). `paper`: Suk, Kim et al. "
-        "2022, Table 1 (50 iterations of 5000 steps, CARLA).",
+        "2022, Table 1 (50 iterations of 5000 steps, CARLA); the paper's SFF drives on learned "
+        "claimed sets, so its values sit beside `sff-predictor`.",
         "",
         header,
         "|" + "---|" * (header.count("|") - 1),
@@ -119,7 +128,7 @@ def table_markdown(table: pd.DataFrame) -> str:
     for r in table.itertuples(index=False):
         d = r._asdict()
         lines.append(
-            f"| {d['level']} | {d['policy']} | {d['n_runs']} "
+            f"| {d['level']} | {POLICY_LABELS.get(d['policy'], d['policy'])} | {d['n_runs']} "
             f"| {_ci(d['arrivals_mean'], d['arrivals_ci95'], 2)} | {_fmt(d['paper_arrivals'])} "
             f"| {_ci(d['accident_free_steps_mean'], d['accident_free_steps_ci95'], 0)} "
             f"| {_fmt(d['paper_accident_free_steps'], 0)} "

@@ -68,17 +68,20 @@ def test_summary_has_paper_values_and_intervals():
     cell = runs[(runs.policy == "sff") & (runs.level == "high")]
     mean, half, _ = mean_ci95(cell["arrivals"].to_numpy())
     assert row.arrivals_mean == pytest.approx(mean) and row.arrivals_ci95 == pytest.approx(half)
-    assert row.paper_arrivals == PAPER_TABLE1[("sff", "high")]["arrivals"] == 1.00
-    assert row.paper_accident_free_steps == 1886
+    assert np.isnan(row.paper_arrivals)  # the paper's SFF drives on learned claims
+    assert PAPER_TABLE1[("sff-predictor", "high")]["arrivals"] == 1.00
     assert row.hard_brakes_per_km == pytest.approx(10 / 2.5)  # 10 brakes over 2.5 km
     assert row.min_ttc_s == pytest.approx(2.0)  # infinite TTC (no encounter) is left out
     assert row.n_runs == 5
 
 
 def test_unknown_cells_have_no_paper_value():
-    runs = _runs(np.random.default_rng(1)).assign(policy="sff-predictor")
+    runs = _runs(np.random.default_rng(1)).assign(policy="sff")
     table = summarize_runs(runs)
     assert table["paper_arrivals"].isna().all()
+    pred = summarize_runs(_runs(np.random.default_rng(1)).assign(policy="sff-predictor"))
+    high = pred[pred.level == "high"].iloc[0]
+    assert high.paper_arrivals == 1.00 and high.paper_accident_free_steps == 1886
 
 
 def test_missing_columns_are_a_user_error():
@@ -91,7 +94,7 @@ def test_files_are_written(tmp_path):
     assert set(paths) == {"table.md", "table.csv", "arrivals.png", "accident_free_steps.png"}
     md = paths["table.md"].read_text()
     assert md.count("\n| ") == 1 + 6  # header + one row per cell
-    assert "| high | sff | 5 |" in md and "| 1886 |" in md
+    assert "| high | sff (procedure claims, ours) | 5 |" in md and "| 1886 |" not in md
     csv = pd.read_csv(paths["table.csv"])
     assert len(csv) == 6 and "paper_accident_free_steps" in csv.columns
     for png in ("arrivals.png", "accident_free_steps.png"):
