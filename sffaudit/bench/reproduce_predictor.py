@@ -16,6 +16,12 @@ trains the same configuration (its glob order differs, so its weights do too). W
 it prints the held-out table, the same as
 `sffaudit eval-predictor OUT_DIR/predictor.pt OUT_DIR/heldout/*.mcap`.
 
+Then it records the calibration runs (every ego policy of `sffaudit.log.names.POLICIES` at
+every level, seed CALIBRATION_SEED, CALIBRATION_STEPS steps) as
+OUT_DIR/calibration/{policy}_{level}_{seed}.mcap and writes the claims' calibrated widening
+into the checkpoint's .json (`sffaudit.predictor.calibrate.calibrate_checkpoint`, the block
+`info.claims`).
+
 Recording takes about 5 s per run, the dataset about 30 s, training about 2.5 minutes (one
 thread, shared 2-core machine). The recorder and the training are deterministic: two runs gave
 byte-identical weights (same torch build and thread count; training stops early only if it
@@ -30,7 +36,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sffaudit.log.names import LEVELS
+from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.predictor.train import DEFAULT_DATASET, DEFAULT_MODEL
 
 TRAIN_SEEDS = (1, 2, 3)
@@ -42,6 +48,29 @@ SHIPPED_SEED = 0
 SHIPPED_MAX_MINUTES = 9.0
 SHIPPED_DATASET = DEFAULT_DATASET
 SHIPPED_MODEL = DEFAULT_MODEL
+CALIBRATION_SEED = 7001
+CALIBRATION_STEPS = 1200
+
+
+def calibration_paths(out_dir: str | Path) -> list[Path]:
+    """The calibration recordings under out_dir, one per (ego policy, level)."""
+    return [Path(out_dir) / "calibration" / f"{pol}_{lvl}_{CALIBRATION_SEED}.mcap"
+            for lvl in LEVELS for pol in POLICIES]
+
+
+def make_calibration_recordings(out_dir: str | Path) -> list[Path]:
+    """Record the calibration runs (skipping files that already exist)."""
+    from sffaudit.record import record_run
+
+    paths = calibration_paths(out_dir)
+    for path in paths:
+        if path.exists():
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pol, level, seed = path.stem.split("_")
+        record_run(path, policy=pol, aggression=level, seed=int(seed),
+                   steps=CALIBRATION_STEPS, n_npcs=N_NPCS)
+    return paths
 
 
 def recording_paths(out_dir: str | Path, split: str) -> list[Path]:
@@ -92,6 +121,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     brief = {k: summary[k] for k in ("samples", "epochs_run", "final", "dataset_seconds",
                                      "train_seconds", "checkpoint")}
     print(json.dumps(brief, indent=2, default=str))
+    from sffaudit.predictor.calibrate import calibrate_checkpoint
+
+    q = calibrate_checkpoint(ckpt, make_calibration_recordings(args.out_dir))
+    print(f"claims calibrated: q_mps {q:.4f}")
     if args.eval:
         from sffaudit.predictor.evaluate import evaluate_recordings, format_table
 
