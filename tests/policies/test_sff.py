@@ -156,7 +156,8 @@ def _red_light_runner_setup(seed: int = 0):
     raise AssertionError("no crossing found")
 
 
-def test_stops_for_a_vehicle_running_a_red_light_across_its_path():
+@pytest.mark.parametrize("claims", ["procedure", "predictor"])
+def test_stops_for_a_vehicle_running_a_red_light_across_its_path(claims):
     w, t_green, lane_e, ce, lane_c, cc = _red_light_runner_setup()
     rm, g = w.road_map, w.geometry
     w._step = int(round(t_green / w.config.dt_s))
@@ -174,7 +175,8 @@ def test_stops_for_a_vehicle_running_a_red_light_across_its_path():
     w.driver.light_lane[1] = lane_c  # the NPC has decided to run this red light
     w.driver.ignore_light[1] = True
     obs = w._observe()
-    pol = make_policy("sff", **POTENTIAL_ONLY)  # the potential's own response, no gap rules
+    # the potential's own response, no gap rules; on either claim source
+    pol = make_policy("sff", **POTENTIAL_ONLY, claimed_sets=claims)
     pol.reset(obs)
     obs, decisions, hit = _drive(w, pol, obs, 160)
     assert hit is None
@@ -298,3 +300,22 @@ def test_predictor_claimed_sets_drive_and_record(tmp_path) -> None:
     assert log.meta.policy_params["claimed_sets"] == "predictor"
     assert log.meta.policy_params["predictor_path"].endswith("predictor.pt")
     assert (log.decisions["rationale"].str.len() > 0).all()
+
+
+def test_predictor_claims_follow_a_hard_braking_leader_without_collision():
+    """The same rules on the learned claims: a queue behind a braking leader."""
+    w, pol, obs, brake_leader = _leader_scenario(claimed_sets="predictor")
+    obs, decisions, hit = _drive(w, pol, obs, 200, brake_leader)
+    assert hit is None
+    assert obs.states.speed[EGO] < 0.05
+    gap = np.hypot(w.x[1] - w.x[EGO], w.y[1] - w.y[EGO]) - 0.5 * (w.length[1] + w.length[EGO])
+    assert 0.3 < gap < 12.0
+    assert any(d.binding_actor == int(w.id[1]) and d.accel_mps2 < -0.5 for d in decisions)
+
+
+def test_predictor_claims_hold_before_the_junction_while_a_light_runner_approaches():
+    """The junction gate works the same on the learned claims (the claim source is an input)."""
+    decisions, hit, lanes, rm, lane_c = _runner_approach(claimed_sets="predictor")
+    assert hit is None
+    assert any(d.rationale.startswith("holding") for d in decisions)
+    assert not any(rm.junction[e] >= 0 and r == lane_c for e, r in lanes)
