@@ -96,7 +96,9 @@ def test_atomic_writer_removes_its_temporary_file_on_error(tmp_path):
         tmp.write_text("half")
         raise OSError("interrupted")
 
-    with pytest.raises(OSError):
+    from sffaudit.errors import OutputError
+
+    with pytest.raises(OutputError, match="the previous file is unchanged"):
         write_with(target, half_then_fail)
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["x.parquet"]
