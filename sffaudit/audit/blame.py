@@ -51,6 +51,20 @@ def geometric_class(series: StateSeries, row: int, col_a: int, col_b: int) -> st
     return "active_lateral"
 
 
+def _struck_from_behind(series: StateSeries, row: int, col: int, other: int) -> bool:
+    """Is `other` behind actor `col` at `row` (in `col`'s frame, more behind than beside) and
+    heading the same way (within 45 degrees): a rear-end of `col`?"""
+    c, s = np.cos(series.yaw[row, col]), np.sin(series.yaw[row, col])
+    dx = series.x[row, other] - series.x[row, col]
+    dy = series.y[row, other] - series.y[row, col]
+    x_rel, y_rel = c * dx + s * dy, -s * dx + c * dy
+    half_l = 0.5 * (series.length[row, col] + series.length[row, other])
+    half_w = 0.5 * (series.width[row, col] + series.width[row, other])
+    behind = x_rel < 0 and abs(x_rel) / half_l >= abs(y_rel) / half_w
+    d_yaw = np.angle(np.exp(1j * (series.yaw[row, other] - series.yaw[row, col])))
+    return bool(behind and abs(d_yaw) <= np.pi / 4)
+
+
 def _geometric_fault(series: StateSeries, row: int, col_a: int, col_b: int, cls: str) -> list[int]:
     """Column(s) at fault by geometry alone."""
     if cls == "stopped_ego":
@@ -208,7 +222,9 @@ def _rules(
     a_id, b_id = int(series.ids[ca]), int(series.ids[cb])
     runners = [x for x in (a_id, b_id) if x in red]
     if len(runners) == 1:
-        return runners, "red_light", ""
+        runner, other = (ca, cb) if runners[0] == a_id else (cb, ca)
+        if not _struck_from_behind(series, row, runner, other):  # a rear-end is the follower's
+            return runners, "red_light", ""
     if right_of_way is not None and not runners:
         col, why = right_of_way.who_yields(series, row, ca, cb, window)
         if col is not None and series.speed[row, col] >= STOPPED_MPS:

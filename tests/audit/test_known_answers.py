@@ -155,3 +155,34 @@ def test_audit_of_an_imported_sumo_drive_finds_the_collisions_sumo_reports(tmp_p
     # Without an ego every pair is audited and blame is given per vehicle.
     assert sum(result.summary["at_fault_by_actor"].values()) >= len(reported)
     assert result.metrics["collisions"].value == len(result.collisions)
+
+
+def test_red_light_runner_rear_ended_by_a_follower_is_not_at_fault(tmp_path: Path) -> None:
+    # The ego crossed its stop line (x = -10) on red (logged at step 50, within the 3 s blame
+    # window) and stands at x = -8; a follower from 50 m behind at 10 m/s never brakes and hits
+    # its rear (t = 4.53 s) before reaching the stop line: a rear-end is the follower's,
+    # whoever ran the light.
+    def events(k: int, st) -> list[Event]:
+        out = []
+        if k == 50:
+            out.append(
+                Event(k, k * DT_S, EventKind.RED_LIGHT, 0, x=-10.0, y=0.0, detail="<lane 0>")
+            )
+        if st.x[1] + 2.35 > st.x[0] - 2.35:
+            out.append(Event(k, k * DT_S, EventKind.COLLISION, 1, other=0))
+        return out
+
+    log = write_scene(
+        tmp_path / "rear_runner.mcap",
+        crossroad(),
+        [constant(-8.0, 0.0, 0.0, 0.0), constant(-58.0, 0.0, 0.0, 10.0)],
+        [0, 0],
+        120,
+        lights=red_light,
+        events=events,
+    )
+    result = audit_file(log, CONFIG)
+    assert len(result.collisions) == 1
+    c = result.collisions[0]
+    assert 0 in c.red_light_runners
+    assert c.at_fault == (1,) and c.basis != "red_light"
