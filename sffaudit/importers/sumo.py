@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sffaudit.atomic import exclusive
 from sffaudit.errors import ConfigError, OutputExistsError
 from sffaudit.importers.sumo_body import PathBodies
 from sffaudit.importers.sumo_collisions import SumoCollision, read_collisions
@@ -361,42 +362,45 @@ def import_sumo(
     its provenance in the metadata. Raises `SumoInputError`, `ConfigError`, `OutputExistsError`.
     """
     out_path = Path(out_path)
-    if out_path.exists() and not force:
-        raise OutputExistsError(f"{out_path} exists; pass --force to overwrite it.")
-    drive = load_sumo(
-        fcd_path,
-        net_path,
-        collisions_path=collisions_path,
-        types_path=types_path,
-        ego_id=ego_id,
-        dt_s=dt_s,
-        limits=limits,
-        tls_path=tls_path,
-        default_size_m=default_size_m,
-    )
-    tmp = out_path.with_name(out_path.name + ".partial")
-    table = drive.light_table()
-    light_ids = np.arange(table.shape[1], dtype=np.int32)
-    n_steps = n_events = n_red = 0
-    last_t = 0.0
-    ok = False
-    writer = RunWriter(
-        tmp, drive.meta(package_versions, git_commit), drive.net.road_map, force=True
-    )
-    try:
-        for s in drive.iter_steps(limits, table):
-            lights = TrafficLights(ids=light_ids, state=table[s.step])
-            writer.write_step(s.step, s.t_s, s.states, lights=lights, events=s.events)
-            n_steps += 1
-            n_red += sum(e.kind == EventKind.RED_LIGHT for e in s.events)
-            n_events += sum(e.kind == EventKind.COLLISION for e in s.events)
-            last_t = s.t_s
-        ok = True
-    finally:
-        writer.close(interrupted=not ok, reason="" if ok else "import failed")
-        if not ok:
-            tmp.unlink(missing_ok=True)
-    os.replace(tmp, out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    # owned from the "exists" check to the rename: two imports to one path never both succeed
+    with exclusive(out_path):
+        if out_path.exists() and not force:
+            raise OutputExistsError(f"{out_path} exists; pass --force to overwrite it.")
+        drive = load_sumo(
+            fcd_path,
+            net_path,
+            collisions_path=collisions_path,
+            types_path=types_path,
+            ego_id=ego_id,
+            dt_s=dt_s,
+            limits=limits,
+            tls_path=tls_path,
+            default_size_m=default_size_m,
+        )
+        tmp = out_path.with_name(out_path.name + ".partial")
+        table = drive.light_table()
+        light_ids = np.arange(table.shape[1], dtype=np.int32)
+        n_steps = n_events = n_red = 0
+        last_t = 0.0
+        ok = False
+        writer = RunWriter(
+            tmp, drive.meta(package_versions, git_commit), drive.net.road_map, force=True
+        )
+        try:
+            for s in drive.iter_steps(limits, table):
+                lights = TrafficLights(ids=light_ids, state=table[s.step])
+                writer.write_step(s.step, s.t_s, s.states, lights=lights, events=s.events)
+                n_steps += 1
+                n_red += sum(e.kind == EventKind.RED_LIGHT for e in s.events)
+                n_events += sum(e.kind == EventKind.COLLISION for e in s.events)
+                last_t = s.t_s
+            ok = True
+        finally:
+            writer.close(interrupted=not ok, reason="" if ok else "import failed")
+            if not ok:
+                tmp.unlink(missing_ok=True)
+        os.replace(tmp, out_path)
     return ImportSummary(
         out_path=out_path,
         n_steps=n_steps,

@@ -205,3 +205,17 @@ def test_failed_import_leaves_no_output(tmp_path) -> None:
     with pytest.raises(SumoInputError, match="not a finite number"):
         import_sumo(bad, NET, out, types_path=VTYPES)
     assert not out.exists() and not (tmp_path / "out.mcap.partial").exists()
+
+
+def test_an_import_owns_its_output_while_it_runs(tmp_path) -> None:
+    """Another writer holding the output path: the import refuses at once (one line), and the
+    existing file is untouched, so two imports to one path never both succeed."""
+    from sffaudit.atomic import exclusive
+    from sffaudit.errors import OutputError
+
+    out = tmp_path / "drive.mcap"
+    out.write_bytes(b"the other writer's file")
+    with exclusive(out), pytest.raises(OutputError):
+        import_sumo(FCD, NET, out, types_path=VTYPES, force=True)
+    assert out.read_bytes() == b"the other writer's file"
+    assert not list(tmp_path.glob("*.partial"))
