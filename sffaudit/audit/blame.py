@@ -40,27 +40,29 @@ def geometric_class(series: StateSeries, row: int, col_a: int, col_b: int) -> st
         return "stopped_ego"
     if vb < STOPPED_MPS:
         return "stopped_track"
-    c, s = np.cos(series.yaw[row, col_a]), np.sin(series.yaw[row, col_a])
-    dx = series.x[row, col_b] - series.x[row, col_a]
-    dy = series.y[row, col_b] - series.y[row, col_a]
-    x_rel, y_rel = c * dx + s * dy, -s * dx + c * dy
-    half_l = 0.5 * (series.length[row, col_a] + series.length[row, col_b])
-    half_w = 0.5 * (series.width[row, col_a] + series.width[row, col_b])
-    if abs(x_rel) / half_l >= abs(y_rel) / half_w:
+    x_rel, lengthwise = _lengthwise(series, row, col_a, col_b)
+    if lengthwise:
         return "active_front" if x_rel > 0 else "active_rear"
     return "active_lateral"
 
 
-def _struck_from_behind(series: StateSeries, row: int, col: int, other: int) -> bool:
-    """Is `other` behind actor `col` at `row` (in `col`'s frame, more behind than beside) and
-    heading the same way (within 45 degrees): a rear-end of `col`?"""
+def _lengthwise(series: StateSeries, row: int, col: int, other: int) -> tuple[float, bool]:
+    """`other`'s offset [m] along `col`'s heading at `row`, and whether it lies more ahead or
+    behind than beside (relative to the two boxes' summed half lengths and half widths)."""
     c, s = np.cos(series.yaw[row, col]), np.sin(series.yaw[row, col])
     dx = series.x[row, other] - series.x[row, col]
     dy = series.y[row, other] - series.y[row, col]
     x_rel, y_rel = c * dx + s * dy, -s * dx + c * dy
     half_l = 0.5 * (series.length[row, col] + series.length[row, other])
     half_w = 0.5 * (series.width[row, col] + series.width[row, other])
-    behind = x_rel < 0 and abs(x_rel) / half_l >= abs(y_rel) / half_w
+    return float(x_rel), bool(abs(x_rel) / half_l >= abs(y_rel) / half_w)
+
+
+def _struck_from_behind(series: StateSeries, row: int, col: int, other: int) -> bool:
+    """Is `other` behind actor `col` at `row` (in `col`'s frame, more behind than beside) and
+    heading the same way (within 45 degrees): a rear-end of `col`?"""
+    x_rel, lengthwise = _lengthwise(series, row, col, other)
+    behind = x_rel < 0 and lengthwise
     d_yaw = np.angle(np.exp(1j * (series.yaw[row, other] - series.yaw[row, col])))
     return bool(behind and abs(d_yaw) <= np.pi / 4)
 
