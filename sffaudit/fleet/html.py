@@ -146,7 +146,10 @@ def render_fleet_html(
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
         f"<title>sffaudit fleet audit</title><style>{css}</style></head><body>"
-        f"<h1>Fleet audit</h1><p class='verdict'>{esc(verdict)}</p>"
+        f"<header><h1>Fleet audit: {n_ok + len(failures)} logs</h1>"
+        f"<div class='sub'>{esc(meta.get('code', ''))}</div></header><main>"
+        f"<section id='verdict' class='verdict{' bad' if n_fault or failures else ''}'>"
+        f"<h2>Verdict</h2><p>{esc(verdict)}</p></section>"
         + _rates_section(tables)
         + "<section id='distributions'><h2>Distributions of the key metrics (one value per "
         f"log)</h2>{dist}</section>"
@@ -154,5 +157,5 @@ def render_fleet_html(
         + _failures_section(failures)
         + _logs_section(fleet)
         + f"<section id='run'><h2>This fleet audit</h2><table><tbody>{header}</tbody></table>"
-        "</section></body></html>"
+        "</section></main></body></html>"
     )
