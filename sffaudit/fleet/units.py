@@ -4,21 +4,18 @@ A unit is one log. Its key is the SHA-256 of (the log's SHA-256, the audit confi
 code version: git commit and a digest of the package's sources), so a finished unit is reused
 only when nothing that determines its result changed. A unit's output is the folder
 `OUT/logs/<name>/` holding the per-log report and, written last, `fleet_unit.json` (the unit's
-key and its rows for the fleet tables). The folder is built beside its place under a temporary
-name and swapped in whole, so a unit killed halfway leaves no folder that looks finished, and a
+key and its rows for the fleet tables). The folder is published whole (`sffaudit.outdir`, as
+for a single audit), so a unit killed halfway leaves no folder that looks finished, and a
 folder without a matching `fleet_unit.json` is never trusted.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import glob
 import hashlib
 import json
-import os
 import resource
-import shutil
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -149,16 +146,6 @@ def finished(unit: FleetUnit) -> dict[str, Any] | None:
     return done
 
 
-def _swap_in(tmp: Path, final: Path) -> None:
-    """Replace folder `final` by folder `tmp` (both in one parent): the old folder is moved
-    aside first and removed only after the new one is in place."""
-    old = final.with_name(f".{final.name}.old-{os.getpid()}")
-    if final.exists():
-        os.replace(final, old)
-    os.replace(tmp, final)
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def _peak_rss_mb() -> float:
     """This process's peak resident set size [MB] (Linux reports ru_maxrss in KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -173,29 +160,30 @@ def audit_unit(unit: FleetUnit) -> dict[str, Any]:
         return {**done, "resumed": True, "peak_rss_mb": _peak_rss_mb()}
     from sffaudit.audit import AuditConfig, audit
     from sffaudit.log import read
-    from sffaudit.report import write_report
+    from sffaudit.outdir import publish_folder
+    from sffaudit.report import REPORT_FILES, write_report
 
     t0, c0 = time.perf_counter(), time.process_time()
-    final = Path(unit.out_dir)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
     record: dict[str, Any] = {"key": unit.key, "name": unit.name, "path": unit.path}
+
+    def write(staging: Path) -> dict[str, Path]:
+        """The log's report, then (last) the unit's record: the folder is published whole."""
+        paths = write_report(result, staging, rrd=unit.rrd)
+        record.update(status="ok", reason="", rows=unit_rows(result, unit.name))
+        record.update(wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0)
+        (staging / UNIT_FILE).write_text(json.dumps(_jsonable(record)), encoding="utf-8")
+        return {**paths, UNIT_FILE: staging / UNIT_FILE}
+
     try:
         log = read(unit.path)
         result = audit(log, AuditConfig(**unit.config))
-        write_report(result, tmp, rrd=unit.rrd)
-        record.update(status="ok", reason="", rows=unit_rows(result, unit.name))
-        record.update(wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0)
-        (tmp / UNIT_FILE).write_text(json.dumps(_jsonable(record)), encoding="utf-8")
-        _swap_in(tmp, final)
+        publish_folder(
+            Path(unit.out_dir), write, owned=(*REPORT_FILES, UNIT_FILE), inputs=[Path(unit.path)]
+        )
     except SffauditError as exc:
         record.update(status="failed", reason=str(exc).splitlines()[0] if str(exc) else "error")
     except Exception as exc:  # one bad log must not end the fleet: recorded, shown, retried
         record.update(status="failed", reason=f"{type(exc).__name__}: {exc}".splitlines()[0])
-    finally:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(tmp, ignore_errors=True)
     record.setdefault("wall_s", time.perf_counter() - t0)
     record.setdefault("cpu_s", time.process_time() - c0)
     return {**record, "resumed": False, "peak_rss_mb": _peak_rss_mb()}
