@@ -18,14 +18,16 @@ if TYPE_CHECKING:
 
 
 def _exposure(result: AuditResult) -> dict[str, Any]:
+    """With an ego: its `distance_driven_m` metric (the one number the report shows) and its
+    time in the log; without one: speed integrated over every vehicle's valid steps."""
     log = result.log
     s = log.states
     dt_s = log.dt_s
     ego_col = s.column(int(log.meta.ego_id)) if int(log.meta.ego_id) >= 0 else -1
-    if ego_col >= 0:
-        valid = s.valid[:, ego_col]
-        dist_m = float(np.sum(np.abs(s.speed[valid, ego_col])) * dt_s)
-        hours = float(valid.sum() * dt_s / 3600.0)
+    driven = result.metrics.get("distance_driven_m")
+    if ego_col >= 0 and driven is not None and driven.valid:
+        dist_m = float(driven.value)
+        hours = float(s.valid[:, ego_col].sum() * dt_s / 3600.0)
         basis = "ego"
     else:
         dist_m = float(np.sum(np.abs(np.where(s.valid, s.speed, 0.0))) * dt_s)
