@@ -25,21 +25,11 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 
+from sffaudit.log.wire.decision import varint  # the log's own varint encoder
+
 
 def field_no(message_class: Any, name: str) -> int:
     return int(message_class.DESCRIPTOR.fields_by_name[name].number)
-
-
-def varint(n: int) -> bytes:
-    out = bytearray()
-    while True:
-        b = n & 0x7F
-        n >>= 7
-        if n:
-            out.append(b | 0x80)
-        else:
-            out.append(b)
-            return bytes(out)
 
 
 _LD_KEYS = [varint((f << 3) | 2) for f in range(64)]
@@ -103,8 +93,12 @@ class RowTemplate:
         offsets = [raw.index(np.float64(marks[n]).tobytes()) for n in names]
         self.template = row
         self.dtype = np.dtype(
-            {"names": list(names), "formats": ["<f8"] * len(names), "offsets": offsets,
-             "itemsize": row.shape[0]}
+            {
+                "names": list(names),
+                "formats": ["<f8"] * len(names),
+                "offsets": offsets,
+                "itemsize": row.shape[0],
+            }
         )
 
     def rows(self, **cols: np.ndarray) -> np.ndarray:
@@ -124,9 +118,11 @@ def _text_block(**c: np.ndarray) -> np.ndarray:
             flag(TextPrimitive, "billboard", n),
             doubles(TextPrimitive, {"font_size": c["font"]}),
             flag(TextPrimitive, "scale_invariant", n),
-            nested(TextPrimitive, "color", color_block(
-                np.stack([c["r"], c["g"], c["b"], c["a"]], axis=1)
-            )),
+            nested(
+                TextPrimitive,
+                "color",
+                color_block(np.stack([c["r"], c["g"], c["b"], c["a"]], axis=1)),
+            ),
         ],
         axis=1,
     )
@@ -139,19 +135,43 @@ class _CubeTemplate(RowTemplate):
         def block(**c: np.ndarray) -> np.ndarray:
             cube = np.concatenate(
                 [
-                    nested(CubePrimitive, "pose", np.concatenate([
-                        nested(Pose, "position", doubles(Vector3, {"x": c["x"], "y": c["y"],
-                                                                   "z": c["z"]})),
-                        nested(Pose, "orientation", doubles(Quaternion, {
-                            "x": np.zeros_like(c["x"]), "y": np.zeros_like(c["x"]),
-                            "z": c["qz"], "w": c["qw"],
-                        })),
-                    ], axis=1)),
-                    nested(CubePrimitive, "size", doubles(Vector3, {"x": c["sx"], "y": c["sy"],
-                                                                    "z": c["sz"]})),
-                    nested(CubePrimitive, "color", color_block(
-                        np.stack([c["r"], c["g"], c["b"], c["a"]], axis=1)
-                    )),
+                    nested(
+                        CubePrimitive,
+                        "pose",
+                        np.concatenate(
+                            [
+                                nested(
+                                    Pose,
+                                    "position",
+                                    doubles(Vector3, {"x": c["x"], "y": c["y"], "z": c["z"]}),
+                                ),
+                                nested(
+                                    Pose,
+                                    "orientation",
+                                    doubles(
+                                        Quaternion,
+                                        {
+                                            "x": np.zeros_like(c["x"]),
+                                            "y": np.zeros_like(c["x"]),
+                                            "z": c["qz"],
+                                            "w": c["qw"],
+                                        },
+                                    ),
+                                ),
+                            ],
+                            axis=1,
+                        ),
+                    ),
+                    nested(
+                        CubePrimitive,
+                        "size",
+                        doubles(Vector3, {"x": c["sx"], "y": c["sy"], "z": c["sz"]}),
+                    ),
+                    nested(
+                        CubePrimitive,
+                        "color",
+                        color_block(np.stack([c["r"], c["g"], c["b"], c["a"]], axis=1)),
+                    ),
                 ],
                 axis=1,
             )
@@ -175,14 +195,28 @@ def _template(name: str) -> RowTemplate:
 
 
 def cube_rows(
-    x: np.ndarray, y: np.ndarray, z: np.ndarray, yaw: np.ndarray, size: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    yaw: np.ndarray,
+    size: np.ndarray,
     rgba: np.ndarray,
 ) -> np.ndarray:
     """(N, B) uint8 rows of the SceneEntity field `cubes`: one box per row at (x, y, z) [m]
     turned by yaw [rad] about z, size (N, 3) [m], colour (N, 4) RGBA."""
     return _template("cube").rows(
-        x=x, y=y, z=z, qz=np.sin(yaw / 2), qw=np.cos(yaw / 2), sx=size[:, 0], sy=size[:, 1],
-        sz=size[:, 2], r=rgba[:, 0], g=rgba[:, 1], b=rgba[:, 2], a=rgba[:, 3],
+        x=x,
+        y=y,
+        z=z,
+        qz=np.sin(yaw / 2),
+        qw=np.cos(yaw / 2),
+        sx=size[:, 0],
+        sy=size[:, 1],
+        sz=size[:, 2],
+        r=rgba[:, 0],
+        g=rgba[:, 1],
+        b=rgba[:, 2],
+        a=rgba[:, 3],
     )
 
 
@@ -192,8 +226,14 @@ def text_heads(
     """(N, B) uint8 rows of a `TextPrimitive` without its text: pose at (x, y, z) [m],
     billboard, scale-invariant font size [px], colour (N, 4) RGBA."""
     return _template("text").rows(
-        x=x, y=y, z=z, font=np.full(x.shape[0], float(font_px)), r=rgba[:, 0], g=rgba[:, 1],
-        b=rgba[:, 2], a=rgba[:, 3],
+        x=x,
+        y=y,
+        z=z,
+        font=np.full(x.shape[0], float(font_px)),
+        r=rgba[:, 0],
+        g=rgba[:, 1],
+        b=rgba[:, 2],
+        a=rgba[:, 3],
     )
 
 
@@ -207,9 +247,9 @@ _F_ENTITIES = field_no(SceneUpdate, "entities")
 
 def points_rows(xyz: np.ndarray) -> np.ndarray:
     """(P, B) uint8: each row one element of the LinePrimitive field `points` (x, y, z) [m]."""
-    return nested(LinePrimitive, "points", doubles(
-        Point3, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}
-    ))
+    return nested(
+        LinePrimitive, "points", doubles(Point3, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
+    )
 
 
 def entity_fields(
@@ -240,7 +280,10 @@ def text_payloads(heads: np.ndarray, labels: Sequence[str]) -> list[bytes]:
 
 
 def line_list_fields(
-    common: bytes, ids: Sequence[str], heads: Sequence[bytes], points: np.ndarray,
+    common: bytes,
+    ids: Sequence[str],
+    heads: Sequence[bytes],
+    points: np.ndarray,
     count: np.ndarray,
 ) -> bytes:
     """SceneUpdate `entities` fields: per entity i one LINE_LIST LinePrimitive of the header

@@ -45,8 +45,9 @@ _SMALL_VARINTS = tuple(_varint_loop(v) for v in range(128))
 _NEG_VARINTS = tuple(_varint_loop(v) for v in range(-128, 0))  # index -k is -k
 
 
-def _varint(v: int) -> bytes:
-    """`_varint_loop` with the common cases (small ids, -1, steps below 16384) looked up."""
+def varint(v: int) -> bytes:
+    """Protobuf varint of `v` (also the Foxglove scene encoder's): `_varint_loop` with the
+    common cases (small ids, -1, steps below 16384) looked up."""
     if 0 <= v < 128:
         return _SMALL_VARINTS[v]
     if 0 < v < 16384:
@@ -72,8 +73,8 @@ def _terms_layout(keys: tuple[object, ...]) -> tuple[tuple[object, bytes], ...] 
         return None
     out = []
     for kb in sorted(named, key=upb_map_order):
-        body_len = 1 + len(_varint(len(kb))) + len(kb) + 9
-        head = b"\x6a" + _varint(body_len) + b"\x0a" + _varint(len(kb)) + kb + b"\x11"
+        body_len = 1 + len(varint(len(kb))) + len(kb) + 9
+        head = b"\x6a" + varint(body_len) + b"\x0a" + varint(len(kb)) + kb + b"\x11"
         out.append((named[kb], head))
     return tuple(out)
 
@@ -92,7 +93,7 @@ def _terms_bytes(terms: Mapping[object, float]) -> list[bytes]:
 def _text_field(text: str) -> bytes:
     """Length varint and UTF-8 bytes of a string field (policy names repeat: cached)."""
     raw = text.encode("utf-8")
-    return _varint(len(raw)) + raw
+    return varint(len(raw)) + raw
 
 
 def decision_bytes(decision: Decision, t_s: float) -> bytes:
@@ -105,7 +106,7 @@ def decision_bytes(decision: Decision, t_s: float) -> bytes:
     rationale = str(d.rationale).encode("utf-8")
     parts = [
         b"\x08",
-        _varint(int(d.step)),
+        varint(int(d.step)),
         _T_POLICY.pack(0x11, float(t_s), 0x1A),
         _text_field(str(d.policy)),
         _CONTROLS.pack(
@@ -119,7 +120,7 @@ def decision_bytes(decision: Decision, t_s: float) -> bytes:
             float(d.steer_rad),
             0x40,
         ),
-        _varint(int(d.binding_actor)),
+        varint(int(d.binding_actor)),
         _TAIL.pack(
             0x49,
             float(d.rho),
@@ -133,7 +134,7 @@ def decision_bytes(decision: Decision, t_s: float) -> bytes:
             float(d.margin),
             0x62,
         ),
-        _varint(len(rationale)),
+        varint(len(rationale)),
         rationale,
     ]
     if d.terms:
