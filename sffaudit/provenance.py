@@ -81,3 +81,21 @@ def source_digest() -> str:
         h.update(b"\0")
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+@cache
+def machine() -> dict[str, object]:
+    """The machine a run executes on: `cpu_model` (Linux /proc/cpuinfo's "model name", else
+    `platform.processor()`, else "unknown") and `cpu_cores` (logical CPUs, `os.cpu_count`)."""
+    import os
+    import platform
+
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu_model": model or platform.processor() or "unknown", "cpu_cores": os.cpu_count()}

@@ -2,14 +2,15 @@
 every run recorded, every log audited, the table aggregated from the audit summaries.
 
 Work units are whole runs (`sffaudit.bench.units`); results come back as small summary dicts
-while logs stay on disk. Paired design: iteration i uses world seed `SEED_BASE + i` for every
-policy and level. Resumable: finished units are not redone.
+while logs stay on disk. Paired design: iteration i uses world seed `seed_base + i` for every
+policy and level. Seeds: tuning and development below `units.EVAL_SEED_BASE` (50000; the
+default base is 1000), the published table on `seed_base=50000`. Resumable: finished units are
+not redone. Every published file is then written from runs.parquet (`sffaudit.bench.publish`).
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -18,7 +19,7 @@ from typing import Any
 import pandas as pd
 
 from sffaudit import atomic
-from sffaudit.bench.units import WorkUnit, run_unit
+from sffaudit.bench.units import SEED_BASE, WorkUnit, run_unit
 from sffaudit.errors import ConfigError, InputFileError
 from sffaudit.log.names import LEVELS, POLICIES
 from sffaudit.provenance import git_commit
@@ -47,11 +48,15 @@ def make_units(
     runs_dir: Path,
     predictor: str | None = None,
     predictor_iterations: int | None = None,
+    seed_base: int = SEED_BASE,
+    session: str = "",
 ) -> list[WorkUnit]:
     """The grid, validated. Ordered iteration-major so partial results cover every cell.
+    Iteration i runs world seed `seed_base + i`; `session` stamps the units of one call.
     The `sff-predictor` row runs only the first `predictor_iterations` iterations when given
     (its policy costs ~30x more per step). Raises `ConfigError` for an empty or unknown policy
-    or level list, `InputFileError` for an unreadable predictor checkpoint: before any work."""
+    or level list or a negative seed base, `InputFileError` for an unreadable predictor
+    checkpoint: before any work."""
     if not policies or not levels:
         raise ConfigError("--policies and --levels must each name at least one entry.")
     known = set(POLICIES) | {"sff-predictor"}
@@ -63,13 +68,15 @@ def make_units(
         raise ConfigError(f"unknown aggression levels {bad}; choose from {list(LEVELS)}.")
     if iterations <= 0 or steps <= 0:
         raise ConfigError("--iterations and --steps must be positive.")
+    if seed_base < 0:
+        raise ConfigError(f"--seed-base must be >= 0, got {seed_base}.")
     if "sff-predictor" in policies and not predictor:
         raise ConfigError("the sff-predictor row needs --predictor PATH.")
     sha = checkpoint_sha256(predictor) if predictor else None
     code = git_commit()
     n_pred = iterations if predictor_iterations is None else min(predictor_iterations, iterations)
     return [
-        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code)
+        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code, seed_base, session)
         for i in range(iterations)
         for lv in levels
         for p in policies
@@ -112,17 +119,35 @@ def run_table(
     out_dir: Path = Path("reports/bench"),
     predictor: str | None = None,
     predictor_iterations: int | None = None,
+    seed_base: int = SEED_BASE,
+    readme: Path | None = None,
 ) -> str:
-    """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
+    """The whole benchmark: runs the grid (world seeds `seed_base + i`), writes runs.parquet and
+    every published file into `out_dir` (`sffaudit.bench.publish`; with `readme`, its results
+    block too) and returns a one-line summary."""
+    from datetime import UTC, datetime
+
+    from sffaudit.bench.publish import check_readme, publish
     from sffaudit.progress import progress_bar
-    from sffaudit.report.bench_table import PAPER_TABLE1, write_bench_table
+
+    if readme is not None:
+        check_readme(readme)  # a README without the results markers fails before any run
 
     policies = list(policies)
     if predictor and "sff-predictor" not in policies:
         policies.append("sff-predictor")
     out_dir = Path(out_dir)
+    session = datetime.now(UTC).isoformat(timespec="milliseconds")
     units = make_units(
-        iterations, steps, policies, list(levels), out_dir / "runs", predictor, predictor_iterations
+        iterations,
+        steps,
+        policies,
+        list(levels),
+        out_dir / "runs",
+        predictor,
+        predictor_iterations,
+        seed_base,
+        session,
     )
     t0 = time.perf_counter()
     with progress_bar(len(units), "bench table") as advance:
@@ -133,21 +158,5 @@ def run_table(
     df = pd.DataFrame(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic.write_with(out_dir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
-    paths = write_bench_table(df, out_dir, PAPER_TABLE1)
-    meta = {
-        "iterations": iterations,
-        "steps": steps,
-        "policies": policies,
-        "levels": list(levels),
-        "backend": backend,
-        "workers": workers,
-        "wall_s": wall_s,
-        "runs": len(rows),
-        "record_s_total": float(df["record_s"].sum()),
-        "audit_s_total": float(df["audit_s"].sum()),
-        "code_version": units[0].code_version,
-        "predictor": predictor,
-        "predictor_sha256": units[0].predictor_sha256,
-    }
-    atomic.write_text(out_dir / "bench_meta.json", json.dumps(meta, indent=2) + "\n")
+    paths = publish(df, out_dir, readme)
     return f"{len(rows)} runs in {wall_s:,.0f} s; table: {paths['table.md']}"

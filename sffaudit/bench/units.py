@@ -2,10 +2,18 @@
 
 `run_unit` is what every backend (`sffaudit.parallel`) calls; a unit is deterministic given
 its seed, so the backends give identical rows. Resumable: a unit whose summary is on disk with the
-same run key (`WorkUnit.key`: policy, level, seed, steps, code version and the predictor
-checkpoint's SHA-256, everything that determines the run) is not redone; its log and summary are
-written under temporary names and renamed when complete, so an interrupted bench never leaves a
-half-written result that a later run would trust.
+same run key (`WorkUnit.key`: policy, level, seed base and seed, steps, code version and the
+predictor checkpoint's SHA-256, everything that determines the run) is not redone; its log and
+summary are written under temporary names and renamed when complete, so an interrupted bench
+never leaves a half-written result that a later run would trust.
+
+Provenance of each run, written by the run itself into its row (so a resumed table keeps the
+reused rows with their original figures): `started_unix_s` / `ended_unix_s` (wall clock, UNIX
+seconds, from before the first import of the recorder to the end of the audit),
+`wall_s` (their difference), `cpu_s` (CPU seconds of the worker process over the same span, all
+its threads), `record_s` / `audit_s` (wall seconds of the two stages), `session` (when the
+`bench table` call that computed the row started, UTC ISO 8601), `cpu_model` and `cpu_cores`
+(`sffaudit.provenance.machine`); `code_version` (the commit) is part of the key.
 """
 
 from __future__ import annotations
@@ -20,14 +28,19 @@ from typing import Any
 from sffaudit.errors import ConfigError
 
 SEED_BASE = 1000
-"""Evaluation seeds: iteration i runs world seed SEED_BASE + i (tuning seeds stay below)."""
+"""The default seed base (development): iteration i runs world seed seed_base + i."""
+EVAL_SEED_BASE = 50000
+"""The evaluation range starts here: tuning and development use world seeds below it, the
+published table runs `--seed-base 50000` (issue 21's rule; no tuning ever reads a seed >= it)."""
 
 
 @dataclass(frozen=True)
 class WorkUnit:
     """One run of the grid. `policy` may be "sff-predictor" (sff with learned claimed sets);
     `predictor_sha256` is the SHA-256 of its checkpoint file (None without one) and
-    `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made."""
+    `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made;
+    `seed_base` the world seed of iteration 0; `session` when the grid's `bench table` call
+    started (UTC ISO 8601; provenance, not part of the key)."""
 
     policy: str
     level: str
@@ -37,6 +50,8 @@ class WorkUnit:
     predictor: str | None = None
     predictor_sha256: str | None = None
     code_version: str = ""
+    seed_base: int = SEED_BASE
+    session: str = ""
 
     @property
     def key(self) -> dict[str, Any]:
@@ -44,6 +59,7 @@ class WorkUnit:
         return {
             "policy": self.policy,
             "level": self.level,
+            "seed_base": self.seed_base,
             "seed": self.seed,
             "steps": self.steps,
             "code_version": self.code_version,
@@ -52,7 +68,7 @@ class WorkUnit:
 
     @property
     def seed(self) -> int:
-        return SEED_BASE + self.iteration
+        return self.seed_base + self.iteration
 
     @property
     def stem(self) -> str:
@@ -80,13 +96,15 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
 
     Idempotent: returns the stored summary if it is already on disk for the same run key.
     """
-    from sffaudit.audit import AuditConfig, audit
-    from sffaudit.log import read
-    from sffaudit.record import record_run
-
     done = _load_done(unit)
     if done is not None:
         return done
+    started_unix_s, cpu0 = time.time(), time.process_time()
+    from sffaudit.audit import AuditConfig, audit
+    from sffaudit.log import read
+    from sffaudit.provenance import machine
+    from sffaudit.record import record_run
+
     policy, params = _policy_and_params(unit)
     Path(unit.runs_dir).mkdir(parents=True, exist_ok=True)
     partial = unit.log_path.with_suffix(".mcap.partial")
@@ -104,6 +122,7 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
     t1 = time.perf_counter()
     result = audit(read(unit.log_path), AuditConfig())
     t2 = time.perf_counter()
+    cpu_s, ended_unix_s = time.process_time() - cpu0, time.time()
     row: dict[str, Any] = {
         **asdict(unit),
         **unit.key,
@@ -113,6 +132,11 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
         "steps_recorded": rec.steps,
         "record_s": t1 - t0,
         "audit_s": t2 - t1,
+        "started_unix_s": started_unix_s,
+        "ended_unix_s": ended_unix_s,
+        "wall_s": ended_unix_s - started_unix_s,
+        "cpu_s": cpu_s,
+        **machine(),
         **{name: (m.value if m.valid else None) for name, m in result.metrics.items()},
     }
     tmp = unit.summary_path.with_suffix(".json.partial")
@@ -123,7 +147,7 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
 
 def _load_done(unit: WorkUnit) -> dict[str, Any] | None:
     """The stored row of a finished unit, or None (missing, unreadable, or another run key: other
-    steps, code version or predictor checkpoint)."""
+    seeds, steps, code version or predictor checkpoint)."""
     try:
         row = json.loads(unit.summary_path.read_text())
     except (OSError, ValueError):

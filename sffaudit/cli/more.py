@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 
+from sffaudit.bench.units import SEED_BASE
 from sffaudit.cli.app import (
     FORMAT_HELP,
     Backend,
@@ -79,6 +80,18 @@ def bench_table(
         int | None,
         typer.Option(min=1, help="Iterations of the sff-predictor row (default: all)."),
     ] = None,
+    seed_base: Annotated[
+        int,
+        typer.Option(
+            min=0,
+            help="Iteration i runs world seed SEED_BASE + i. Tuning and development: below "
+            "50000; the published table: 50000.",
+        ),
+    ] = SEED_BASE,
+    readme: Annotated[
+        Path | None,
+        typer.Option(help="Also rewrite this README's results block (between its markers)."),
+    ] = None,
 ) -> None:
     """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
     from sffaudit.bench.table import run_table
@@ -98,6 +111,8 @@ def bench_table(
         out_dir=out,
         predictor=str(predictor) if predictor else None,
         predictor_iterations=predictor_iterations,
+        seed_base=seed_base,
+        readme=readme,
     )
     typer.echo(result)
 
