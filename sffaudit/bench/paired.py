@@ -1,7 +1,7 @@
 """Paired comparison of two benchmark runs (`sffaudit bench table`'s runs.parquet, before and
 after a change), seed by seed.
 
-The table's design is paired: iteration i uses world seed SEED_BASE + i for every policy and
+The table's design is paired: iteration i uses world seed seed_base + i for every policy and
 level, so the same (policy, level, seed) in two runs.parquet files is the same world with a
 changed ego (or audit). `paired_compare` joins the two on (policy, level, seed), keeps the
 pairs present in both (and, with `policies`, the policies given), and per (policy, level) and

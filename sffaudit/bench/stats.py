@@ -80,8 +80,9 @@ def paired_differences(
     runs: pd.DataFrame, pairs: Sequence[tuple[str, str]] = PAIRS
 ) -> pd.DataFrame:
     """One row per (level, pair present, metric): level, a, b, metric, n_pairs, mean_a, mean_b,
-    mean_diff (a - b), ci_low, ci_high (bootstrap 95 %), p_wilcoxon. Levels in LEVELS order,
-    pairs in `pairs` order; a pair with no shared seed at a level is left out."""
+    mean_diff (a - b), ci_low, ci_high (bootstrap 95 %, differences in seed order, so the rows'
+    order in `runs` does not matter), p_wilcoxon. Levels in LEVELS order, pairs in `pairs`
+    order; a pair with no shared seed at a level is left out."""
     _check_unique(runs)
     present = set(runs["policy"].astype(str))
     rows = []
@@ -90,8 +91,10 @@ def paired_differences(
         for a, b in pairs:
             if a not in present or b not in present:
                 continue
-            joined = at[at["policy"] == a].merge(
-                at[at["policy"] == b], on="seed", suffixes=("_a", "_b")
+            joined = (  # by seed: the bootstrap draws by position, so the order is fixed
+                at[at["policy"] == a]
+                .merge(at[at["policy"] == b], on="seed", suffixes=("_a", "_b"))
+                .sort_values("seed", kind="stable")
             )
             if joined.empty:
                 continue

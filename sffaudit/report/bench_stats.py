@@ -72,7 +72,8 @@ def paired_markdown(
         "bootstrap 95 % interval of the mean, two-sided Wilcoxon signed-rank p). Survival: "
         "Kaplan-Meier estimate of the time to the first ego collision, a run without one "
         "censored at its length; log-rank p per pair. p-values are per comparison, not adjusted "
-        f"for multiplicity; a difference counts as significant at p < {alpha:g}.",
+        f"for multiplicity; a difference counts as significant at p < {alpha:g}. With n pairs "
+        "(no zero difference) the smallest Wilcoxon p is 2 / 2^n: 0.0625 for 5.",
     ]
     levels = list(dict.fromkeys([*survival.get("level", []), *paired.get("level", [])]))
     for level in levels:

@@ -55,6 +55,12 @@ def test_quick_table_shape_and_provenance(quick_table: Path) -> None:
         )
         assert summary["accident_free_steps"] == row.accident_free_steps
         assert 0 <= row.accident_free_steps <= 1000
+    # The survival statistics' definition holds on real runs: a run with an ego collision ended
+    # on it (accident-free steps = the steps before its step), every other run is censored at
+    # the full run length.
+    hit = runs["collisions"] > 0
+    assert (runs.loc[~hit, "accident_free_steps"] == runs.loc[~hit, "steps"]).all()
+    assert (runs.loc[hit, "accident_free_steps"] == runs.loc[hit, "steps_recorded"] - 1).all()
     means = runs.groupby(["policy", "level"])["arrivals"].mean()
     for r in table.itertuples():
         assert r.arrivals_mean == pytest.approx(means[(r.policy, r.level)])
@@ -134,7 +140,9 @@ def test_ray_backend_on_a_real_local_cluster_matches_local(tmp_path: Path) -> No
     local = execute(make_units(2, runs_dir=tmp_path / "local", **kw), backend="local", workers=2)
     remote = execute(make_units(2, runs_dir=tmp_path / "ray", **kw), backend="ray", workers=2)
     assert not ray.is_initialized()  # the cluster the backend started is shut down again
-    strip = ("runs_dir", "record_s", "audit_s")
+    # run-time provenance differs between any two executions; everything else is the run's
+    strip = ("runs_dir", "record_s", "audit_s", "started_unix_s", "ended_unix_s", "wall_s",
+             "cpu_s")  # fmt: skip
     for a, b in zip(local, remote, strict=True):
         assert {k: v for k, v in a.items() if k not in strip} == {
             k: v for k, v in b.items() if k not in strip
