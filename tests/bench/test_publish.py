@@ -10,7 +10,7 @@ import pytest
 
 from sffaudit.bench.meta import bench_meta
 from sffaudit.bench.publish import BEGIN, END, extract, load_runs, main, readme_block, splice
-from sffaudit.bench.stats import logrank_table, paired_differences, survival_summary
+from sffaudit.bench.stats import ALPHA, logrank_table, paired_differences, survival_summary
 from sffaudit.errors import SffauditError
 from sffaudit.report.bench_stats import paired_markdown
 from sffaudit.report.bench_table import summarize_runs, table_markdown
@@ -35,8 +35,6 @@ def test_readme_block_is_generated_from_the_committed_runs(runs) -> None:
 def test_committed_text_files_regenerate_from_runs(runs) -> None:
     assert json.loads((BENCH / "bench_meta.json").read_text()) == bench_meta(runs)
     assert (BENCH / "table.md").read_text() == table_markdown(summarize_runs(runs))
-    from sffaudit.bench.stats import ALPHA
-
     md = paired_markdown(paired_differences(runs), survival_summary(runs), logrank_table(runs),
                          ALPHA)  # fmt: skip
     assert (BENCH / "paired.md").read_text() == md
