@@ -66,9 +66,10 @@ def publish(runs: pd.DataFrame, out_dir: Path, readme: Path | None = None) -> di
     paths["paired.md"] = atomic.write_text(
         out_dir / "paired.md", paired_markdown(paired, survival, logrank, stats.ALPHA)
     )
-    for level in survival["level"].unique():
+    for level, at in survival.groupby("level", sort=False):
         name = f"survival_{level}.png"
-        paths[name] = survival_plot(stats.km_curves(runs, level), level, out_dir / name)
+        n_runs = dict(zip(at["policy"], at["runs"], strict=True))
+        paths[name] = survival_plot(stats.km_curves(runs, level), level, out_dir / name, n_runs)
     meta = json.dumps(bench_meta(runs), indent=2) + "\n"
     paths["bench_meta.json"] = atomic.write_text(out_dir / "bench_meta.json", meta)
     if readme is not None and readme_text is not None:

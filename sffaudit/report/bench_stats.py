@@ -166,16 +166,23 @@ def _bullet(a: str, b: str, what: str, up: str, down: str, more: list[str],
 
 
 def survival_plot(
-    curves: Mapping[str, tuple[np.ndarray, np.ndarray]], level: str, target: Path
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    level: str,
+    target: Path,
+    runs: Mapping[str, int] | None = None,
 ) -> Path:
     """Kaplan-Meier step curves (policy -> (t, S) vertices, `stats.km_curves`) of one level,
-    written atomically as PNG."""
+    the legend giving each policy's number of runs (`runs`, when given); written atomically as
+    PNG."""
     fig = new_figure(6.4, 3.8)
     fig.subplots_adjust(left=0.11, right=0.98, top=0.9, bottom=0.14)
     ax = fig.add_subplot(1, 1, 1)
     for j, (policy, (t, s)) in enumerate(curves.items()):
         color = COLORS.get(policy, ("#8c564b", "#e377c2", "#17becf")[j % 3])
-        ax.step(t, s, where="post", label=policy, color=color, lw=1.4)
+        label = f"{policy} ({runs[policy]} runs)" if runs and policy in runs else policy
+        dash = ("-", "--", "-.", ":")[j % 4]  # curves that coincide (often at 1.0) stay visible
+        lw = max(2.4 - 0.4 * j, 0.8)  # later curves thinner, drawn over the earlier ones
+        ax.step(t, s, where="post", label=label, color=color, lw=lw, ls=dash)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("steps")
     ax.set_ylabel("share of runs without an ego collision")
