@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sffaudit.audit.avoid import AvoidConfig, avoidability
 from sffaudit.audit.blame import blame
 from sffaudit.audit.collisions import find_collisions
 from sffaudit.audit.consistency import check_consistency
@@ -205,6 +206,12 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         tol=config.violation_tol,
         right_of_way=RightOfWay.from_log(log.road_map, log.light_ids, log.lights),
     )
+    lap("collisions_blame")
+    collisions = avoidability(
+        series, log.road_map, log.meta.specs, collisions, sff_config, log.dt_s,
+        AvoidConfig(window_s=config.avoid_window_s),
+    )
+    lap("avoidability")
     triggers = detect_triggers(
         series, events, pairs, log.road_map, ego_id, hard_brake_mps2=config.hard_brake_mps2
     )
@@ -217,7 +224,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
 
     collisions = [dataclasses.replace(c, triggers=tags_before(c)) for c in collisions]
     events = sorted(events + triggers, key=lambda e: (e.step, e.kind))
-    lap("collisions_blame_triggers")
+    lap("triggers")
     consistency = check_consistency(log, steps, ego_col, tol=config.consistency_tol)
     steps["consistent"] = consistency.pop("per_step")
     lap("consistency")

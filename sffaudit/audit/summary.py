@@ -84,6 +84,7 @@ def build_summary(
                 "basis": c.basis,
                 "triggers": list(c.triggers),
                 "verdict": c.verdict,
+                "avoidability": [a.to_dict() for a in c.avoidability],
             }
             for c in collisions
         ],

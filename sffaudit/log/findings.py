@@ -60,6 +60,37 @@ class Violation:
 
 
 @dataclass(frozen=True)
+class Avoidability:
+    """Could `actor` still have avoided a collision by `response`, against the logged others?
+
+    response: "procedure" (its safety procedure) or "brake" (maximum braking at once, steering
+    inside its lane; `sffaudit.sff.response`). first_step: the earliest start step examined
+    (the analysis window, or the actor's spawn); last_step: the last start step from which the
+    response leaves no contact with the other vehicle (None: from no step in the window);
+    margin_m: the smallest box-to-box distance [m] that response then keeps (NaN if None);
+    at_other_violation: whether the response started at the step the OTHER vehicle first left
+    the SFF constraint still avoids the contact (None when the other never left it).
+    """
+
+    actor: int
+    response: str
+    first_step: int
+    last_step: int | None
+    margin_m: float
+    at_other_violation: bool | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor,
+            "response": self.response,
+            "first_step": self.first_step,
+            "last_step": self.last_step,
+            "margin_m": self.margin_m,
+            "at_other_violation": self.at_other_violation,
+        }
+
+
+@dataclass(frozen=True)
 class Collision:
     """One collision (a pair contact episode) with its blame verdict.
 
@@ -67,7 +98,9 @@ class Collision:
     when only the log reports it), x, y the midpoint [m], source "geometry" | "log" | "both".
     The verdict (`sffaudit.audit.blame`): geometric_class (nuPlan's taxonomy from A's view),
     violation_a / violation_b, red_light_runners, at_fault (actor ids), basis (what decided),
-    verdict (one sentence), triggers (SOTIF tags of the conditions in the blame window).
+    verdict (one sentence), triggers (SOTIF tags of the conditions in the blame window),
+    avoidability: one `Avoidability` per (actor, response) of the two vehicles
+    (`sffaudit.audit.avoid`).
     """
 
     row: int
@@ -87,6 +120,14 @@ class Collision:
     basis: str = ""
     verdict: str = ""
     triggers: tuple[str, ...] = ()
+    avoidability: tuple[Avoidability, ...] = ()
+
+    def avoid(self, actor_id: int, response: str) -> Avoidability | None:
+        """The `Avoidability` of `actor_id` by `response`, or None if not analysed."""
+        for a in self.avoidability:
+            if a.actor == actor_id and a.response == response:
+                return a
+        return None
 
     def involves(self, actor_id: int) -> bool:
         return actor_id in (self.a_id, self.b_id)
@@ -115,7 +156,8 @@ class Collision:
             "basis": self.basis,
             "verdict": self.verdict,
             "triggers": list(self.triggers),
+            "avoidability": [a.to_dict() for a in self.avoidability],
         }
 
 
-__all__ = ["AuditEvent", "Collision", "Violation"]
+__all__ = ["AuditEvent", "Avoidability", "Collision", "Violation"]

@@ -159,3 +159,25 @@ def margin_text(collision: Collision, name: Callable[[int], str] = str) -> str:
         if v is not None
     ]
     return "; ".join(parts) if parts else NA
+
+
+def avoid_text(collision: Collision, name: Callable[[int], str] = str) -> str:
+    """Avoidability of a verdict (`Collision.avoidability`), per vehicle: the last step from
+    which its safety procedure / full braking in its lane still avoids the contact, with the
+    margin kept [m], and whether it could when the other left the SFF constraint."""
+    parts = []
+    for actor in (collision.a_id, collision.b_id):
+        got = [collision.avoid(actor, r) for r in ("procedure", "brake")]
+        if any(a is None for a in got):
+            continue
+        bits = []
+        for label, a in zip(("procedure", "brake"), got, strict=True):
+            if a.last_step is None:
+                bits.append(f"{label} never (from step {a.first_step})")
+            else:
+                bits.append(f"{label} until step {a.last_step} ({fmt_num(a.margin_m)} m)")
+        flags = [a.at_other_violation for a in got if a.at_other_violation is not None]
+        if flags:
+            bits.append("avoidable at the other's violation: " + ("yes" if any(flags) else "no"))
+        parts.append(f"{name(actor)}: " + ", ".join(bits))
+    return "; ".join(parts) if parts else NA

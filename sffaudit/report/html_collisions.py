@@ -15,7 +15,14 @@ from typing import TYPE_CHECKING
 
 from sffaudit.log.findings import Collision
 from sffaudit.report.actors import relabel, vehicle_id
-from sffaudit.report.fmt import NA, fault_text, first_violator, fmt_num, margin_text
+from sffaudit.report.fmt import (
+    NA,
+    avoid_text,
+    fault_text,
+    first_violator,
+    fmt_num,
+    margin_text,
+)
 from sffaudit.report.html_parts import esc, table
 
 if TYPE_CHECKING:
@@ -33,6 +40,7 @@ VERDICT_HEADER = (
     "at fault",
     "first violator",
     "violation margins",
+    "avoidable until",
     "basis",
     "verdict",
 )
@@ -51,6 +59,7 @@ def verdict_rows(result: AuditResult) -> list[tuple[object, ...]]:
             fault_text(c.at_fault, name),
             first_violator(c, name),
             margin_text(c, name),
+            avoid_text(c, name),
             c.basis or NA,
             relabel(c.verdict, meta),
         )

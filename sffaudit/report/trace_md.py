@@ -14,6 +14,7 @@ from sffaudit.log import RunMeta
 from sffaudit.log.findings import Collision
 from sffaudit.report.actors import relabel, vehicle_id, with_vehicle_ids
 from sffaudit.report.fmt import (
+    avoid_text,
     decision_rows,
     fault_text,
     first_violator,
@@ -105,7 +106,7 @@ def moment_lines(
 
 def verdict_rows(collisions: Iterable[Collision], meta: RunMeta) -> list[list[str]]:
     """One row per collision verdict: step, t, pair, class, at fault, first violator, margins,
-    verdict text, vehicles by the drive's own ids — all escaped."""
+    avoidability (`fmt.avoid_text`), verdict text, vehicles by the drive's own ids — all escaped."""
     name = partial(vehicle_id, meta)
     return [
         [
@@ -116,6 +117,7 @@ def verdict_rows(collisions: Iterable[Collision], meta: RunMeta) -> list[list[st
             md_escape(fault_text(c.at_fault, name)),
             md_escape(first_violator(c, name)),
             md_escape(margin_text(c, name)),
+            md_escape(avoid_text(c, name)),
             md_escape(relabel(c.verdict, meta)),
         ]
         for c in collisions
@@ -162,6 +164,7 @@ def render_trace(result: AuditResult) -> str:
             "at fault",
             "first violator",
             "margins",
+            "avoidable until",
             "verdict",
         )
         lines += _table(header, verdict_rows(result.collisions, meta))

@@ -1,0 +1,201 @@
+"""Avoidability of every collision: until which step could each vehicle still have avoided it?
+
+For a collision of V with O at row r_c and each response of V (`sffaudit.sff.response`: its
+safety procedure, and maximum braking with steering inside its lane), the candidate start rows
+are r_c - window .. r_c (from V's spawn if later). From each candidate row r the response is
+rolled out in closed form from V's logged state at r, while O replays its logged trajectory;
+the rollout is compared with O at every logged row from r to r_c + post_s (the response has
+stopped by then or the contact is past) and no later than O's last row before it was marked
+COLLIDED after r_c (what the log holds after the contact is the crash's aftermath). Contact =
+the two true boxes overlap at some compared row; the margin is the smallest box-to-box
+distance [m] over the compared rows.
+
+All candidate rows, all compared rows and all lateral targets go through one batched rollout
+(numpy over (targets x candidates, rows)): no loop over steps. `last_step` is the latest
+candidate without contact (the set of avoiding starts need not be an interval: a car that
+brakes too late can still creep into the crossing after the other has passed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from sffaudit.audit.box_distance import any_overlap, min_box_distance_m
+from sffaudit.audit.sff_replay import spec_tables
+from sffaudit.log.findings import Avoidability, Collision
+from sffaudit.log.roadmap import RoadMap
+from sffaudit.log.types import ActorFlag, StateSeries, VehicleSpec
+from sffaudit.sff import SffConfig
+from sffaudit.sff.lanes import as_lane_table
+from sffaudit.sff.procedure import build_rows
+from sffaudit.sff.response import RESPONSES, lateral_targets_m, rollout
+
+
+@dataclasses.dataclass(frozen=True)
+class AvoidConfig:
+    """window_s [s]: how far before the contact start steps are tried; post_s [s]: how long
+    after the logged contact the rollout is still compared; steer_blend_m [m]: distance scale
+    of the in-lane steering of the "brake" response."""
+
+    window_s: float = 10.0
+    post_s: float = 3.0
+    steer_blend_m: float = 8.0
+
+
+def _alive_from(series: StateSeries, col: int, row: int) -> int:
+    """First row of the run of valid rows of column `col` that contains `row`."""
+    dead = np.flatnonzero(~series.valid[: row + 1, col])
+    return int(dead[-1] + 1) if dead.size else 0
+
+
+def _compare_until(series: StateSeries, col: int, row_c: int, post_rows: int) -> int:
+    """Last row (inclusive) at which the other vehicle's logged box is compared."""
+    last = min(series.n_steps - 1, row_c + post_rows)
+    span = np.arange(row_c + 1, last + 1)
+    collided = (series.flags[span, col] & np.uint32(ActorFlag.COLLIDED)) != 0
+    gone = collided | ~series.valid[span, col]
+    return int(span[np.argmax(gone)] - 1) if gone.any() else last
+
+
+def response_outcomes(
+    series: StateSeries,
+    road_map: RoadMap | None,
+    specs: Mapping[int, VehicleSpec],
+    sff: SffConfig,
+    col: int,
+    other: int,
+    start_rows: np.ndarray,
+    last_row: int,
+    response: str,
+    config: AvoidConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(contact (S,) bool, margin [m]) of `response` of column `col` started at each of
+    start_rows (S,), against column `other`'s logged boxes up to last_row: contact when every
+    lateral target leaves an overlap; margin: the smallest box-to-box distance kept from the
+    LAST start without contact (its best lateral target), NaN if there is none."""
+    lanes = as_lane_table(road_map, sff.lane_step_m, sff.path_lanes)
+    r = np.asarray(start_rows, dtype=np.int64)
+    kind = series.kind[r, col].astype(np.int64)
+    brake_by, _ = spec_tables(specs, kind, "max")
+    brake = np.array([brake_by[int(k)] for k in kind])
+    reaction = sff.reaction_s if response == "procedure" else 0.0
+    rows = build_rows(
+        x=series.x[r, col], y=series.y[r, col], yaw=series.yaw[r, col],
+        v=series.speed[r, col], a=series.accel[r, col], length_m=series.length[r, col],
+        width_m=series.width[r, col], lane=series.lane[r, col], t0_s=series.t_s[r],
+        reaction_s=np.full(r.size, reaction), brake_mps2=brake, margin_m=0.0,
+        along_lane=sff.procedure == "brake-along-lane" and lanes is not None, lanes=lanes,
+    )
+    cmp = np.arange(int(r.min()), last_row + 1)  # (J,) compared rows
+    tau = series.t_s[cmp][None, :] - series.t_s[r][:, None]  # (S, J)
+    live = (tau >= -1e-9) & series.valid[cmp, other][None, :]
+    if response == "brake" and lanes is not None:
+        lane_w = road_map.width_m[np.clip(rows.lane, 0, None)] if road_map is not None else 0.0
+        targets = lateral_targets_m(rows, np.asarray(lane_w), series.width[r, col])  # (S, 3)
+    else:
+        targets = np.zeros((r.size, 1))
+    n_t = targets.shape[1]
+    rep = dataclasses.replace(rows, **{
+        f.name: np.tile(getattr(rows, f.name), (n_t,) + (1,) * (getattr(rows, f.name).ndim - 1))
+        for f in dataclasses.fields(rows)
+    })
+    lateral = targets.T.reshape(-1) if response == "brake" else None
+    x, y, yaw, _ = rollout(rep, lanes, np.tile(tau, (n_t, 1)), blend_m=sff.blend_m,
+                           lateral_m=lateral, steer_blend_m=config.steer_blend_m)
+    length, width = np.tile(series.length[r, col], n_t), np.tile(series.width[r, col], n_t)
+    mine = (x, y, yaw, length[:, None], width[:, None])
+    theirs = tuple(getattr(series, f)[cmp, other][None, :]
+                   for f in ("x", "y", "yaw", "length", "width"))
+    live_t = np.tile(live, (n_t, 1))
+    contact = any_overlap(mine, theirs, live_t).reshape(n_t, r.size).all(axis=0)
+    ok = np.flatnonzero(~contact)
+    if ok.size == 0:
+        return contact, float("nan")
+    pick = ok[-1] + r.size * np.arange(n_t)  # the last avoiding start, every lateral target
+    clear = ~any_overlap(tuple(np.broadcast_to(v, live_t.shape)[pick] for v in mine),
+                         theirs, live_t[pick])
+    dist = min_box_distance_m(tuple(np.broadcast_to(v, live_t.shape)[pick[clear]]
+                                    for v in mine), theirs, live_t[pick[clear]])
+    return contact, float(dist.max())
+
+def avoidability(
+    series: StateSeries,
+    road_map: RoadMap | None,
+    specs: Mapping[int, VehicleSpec],
+    collisions: Sequence[Collision],
+    sff: SffConfig,
+    dt_s: float,
+    config: AvoidConfig | None = None,
+) -> list[Collision]:
+    """Each collision with `avoidability` filled in for both vehicles and both responses;
+    `at_other_violation` uses the other's `violation_*.first_step` (blame's columns)."""
+    config = config or AvoidConfig()
+    window = int(round(config.window_s / dt_s))
+    post = int(round(config.post_s / dt_s))
+    out = []
+    for c in collisions:
+        found = []
+        for me, other, other_violation in (
+            (c.a_id, c.b_id, c.violation_b), (c.b_id, c.a_id, c.violation_a)
+        ):
+            cm, co = series.column(me), series.column(other)
+            first = max(_alive_from(series, cm, c.row), c.row - window)
+            starts = np.arange(first, c.row + 1)
+            v_step = None if other_violation is None else other_violation.first_step
+            v_row = None if v_step is None else int(np.searchsorted(series.steps, v_step))
+            extra = v_row is not None and v_row < first and series.valid[v_row, cm]
+            if extra:
+                starts = np.concatenate([[v_row], starts])
+            last_row = _compare_until(series, co, c.row, post)
+            for response in RESPONSES:
+                contact, margin_m = response_outcomes(
+                    series, road_map, specs, sff, cm, co, starts, last_row, response, config
+                )
+                ok = np.flatnonzero(~contact[int(extra):]) + int(extra)
+                at_v = None
+                hit = np.flatnonzero(starts == v_row) if v_row is not None else []
+                if len(hit):
+                    at_v = bool(~contact[hit[0]])
+                found.append(Avoidability(
+                    actor=me,
+                    response=response,
+                    first_step=int(series.steps[first]),
+                    last_step=int(series.steps[starts[ok[-1]]]) if ok.size else None,
+                    margin_m=margin_m if ok.size else float("nan"),
+                    at_other_violation=at_v,
+                ))
+        c = dataclasses.replace(c, avoidability=tuple(found))
+        out.append(dataclasses.replace(c, verdict=c.verdict[:-1] + "; " + avoid_sentence(c) + "."))
+    return out
+
+
+def avoid_sentence(c: Collision) -> str:
+    """The avoidability clause of a collision's verdict, e.g. "#1 could have avoided it by its
+    safety procedure until step 88 (margin 0.05 m), by full braking in its lane until step 98
+    (margin 0.05 m); #0 could not from any step since 0 (when #1 left the SFF constraint)"."""
+    parts = []
+    for actor in (c.a_id, c.b_id):
+        proc, brake = c.avoid(actor, "procedure"), c.avoid(actor, "brake")
+        if proc is None or brake is None:
+            continue
+        if proc.last_step is None and brake.last_step is None:
+            text = f"#{actor} could not have avoided it from any step since {proc.first_step}"
+        else:
+            def until(a: Avoidability, how: str) -> str:
+                if a.last_step is None:
+                    return f"not by {how}"
+                return f"by {how} until step {a.last_step} (margin {a.margin_m:.2f} m)"
+            text = (f"#{actor} could have avoided it {until(proc, 'its safety procedure')}, "
+                    f"{until(brake, 'full braking in its lane')}")
+        other = c.b_id if actor == c.a_id else c.a_id
+        v = c.violation_b if actor == c.a_id else c.violation_a
+        if proc.at_other_violation is not None and v is not None:
+            could = proc.at_other_violation or brake.at_other_violation
+            still = "still" if could else "no longer"
+            text += (f" ({still} avoidable when #{other} left the SFF constraint at step "
+                     f"{v.first_step})")
+        parts.append(text)
+    return "; ".join(parts) if parts else "avoidability not analysed"
