@@ -43,9 +43,10 @@ ALLOWED: dict[str, frozenset[str]] = {
     ),
     "api": frozenset({"log", "audit"}),
     "fleet": frozenset({"log", "audit", "report"}),
+    "whatif": frozenset({"log", "sff", "audit", "policies", "report"}),
     "cli": frozenset(
         {"log", "metrics", "predictor", "importers", "audit", "viz", "report", "record", "bench",
-         "fleet"}
+         "fleet", "whatif"}
     ),
 }
 

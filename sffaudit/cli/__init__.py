@@ -9,7 +9,8 @@ without a command: the help is what a person wants, and a script that forgot the
 fails.
 
 The commands live in `record`/`demo` (here), `review` (info, audit, view) and `more` (bench,
-training, import); `app` holds the Typer objects and shared helpers.
+training, import), `whatif` (counterfactual replay); `app` holds the Typer objects and shared
+helpers.
 """
 
 from __future__ import annotations
@@ -124,7 +125,7 @@ def demo(
     typer.echo(f"report: {paths['report.html'].resolve()}")
 
 
-from sffaudit.cli import more  # noqa: E402, F401
+from sffaudit.cli import more, whatif  # noqa: E402, F401
 
 
 def _usage_line(exc: typer.TyperException) -> str:
