@@ -8,7 +8,10 @@ the rollout is compared with O at every logged row from r to r_c + post_s (the r
 stopped by then or the contact is past) and no later than O's last row before it was marked
 COLLIDED after r_c (what the log holds after the contact is the crash's aftermath). Contact =
 the two true boxes overlap at some compared row; the margin is the smallest box-to-box
-distance [m] over the compared rows.
+distance [m] over the compared rows. A start counts as avoiding only when that is shown: the
+log covers the rows after the contact, or the response has stopped before the log (or the
+other's normal record) ends; starts left open by the log's end are counted (`open_steps`), not
+claimed (a run that stops at the ego's collision has no rows after it).
 
 All candidate rows, all compared rows and all lateral targets go through one batched rollout
 (numpy over (targets x candidates, rows)): no loop over steps. `last_step` is the latest
@@ -29,8 +32,8 @@ from sffaudit.log.findings import Avoidability, Collision
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorFlag, StateSeries, VehicleSpec
 from sffaudit.sff import SffConfig
-from sffaudit.sff.lanes import as_lane_table
-from sffaudit.sff.procedure import build_rows
+from sffaudit.sff.lanes import LaneTable, as_lane_table
+from sffaudit.sff.procedure import ProcedureRows, build_rows
 from sffaudit.sff.response import RESPONSES, lateral_targets_m, rollout
 
 
@@ -51,13 +54,64 @@ def _alive_from(series: StateSeries, col: int, row: int) -> int:
     return int(dead[-1] + 1) if dead.size else 0
 
 
-def _compare_until(series: StateSeries, col: int, row_c: int, post_rows: int) -> int:
-    """Last row (inclusive) at which the other vehicle's logged box is compared."""
+def _compare_until(series: StateSeries, col: int, row_c: int, post_rows: int) -> tuple[int, bool]:
+    """Last row (inclusive) at which the other vehicle's logged box is compared, and whether
+    the log covers what follows (the full post window, or the other left the road normally);
+    False when the log ends first or the other is marked COLLIDED (its aftermath)."""
     last = min(series.n_steps - 1, row_c + post_rows)
     span = np.arange(row_c + 1, last + 1)
     collided = (series.flags[span, col] & np.uint32(ActorFlag.COLLIDED)) != 0
     gone = collided | ~series.valid[span, col]
-    return int(span[np.argmax(gone)] - 1) if gone.any() else last
+    if gone.any():
+        i = int(np.argmax(gone))
+        return int(span[i] - 1), not bool(collided[i])
+    return last, last == row_c + post_rows
+
+
+def response_rows(
+    series: StateSeries,
+    lanes: LaneTable | None,
+    specs: Mapping[int, VehicleSpec],
+    sff: SffConfig,
+    col: int,
+    start_rows: np.ndarray,
+    response: str,
+) -> ProcedureRows:
+    """The rows (`procedure.build_rows`) of `response` ("procedure" or "brake") of column
+    `col` started at each of start_rows (S,): its logged state there, true box (no margin),
+    the spec's maximum brake, reaction sff.reaction_s for the procedure and 0 for "brake"."""
+    r = np.asarray(start_rows, dtype=np.int64)
+    kind = series.kind[r, col].astype(np.int64)
+    brake_by, _ = spec_tables(specs, kind, "max")
+    brake = np.array([brake_by[int(k)] for k in kind])
+    reaction = sff.reaction_s if response == "procedure" else 0.0
+    return build_rows(
+        x=series.x[r, col], y=series.y[r, col], yaw=series.yaw[r, col],
+        v=series.speed[r, col], a=series.accel[r, col], length_m=series.length[r, col],
+        width_m=series.width[r, col], lane=series.lane[r, col], t0_s=series.t_s[r],
+        reaction_s=np.full(r.size, reaction), brake_mps2=brake, margin_m=0.0,
+        along_lane=sff.procedure == "brake-along-lane" and lanes is not None, lanes=lanes,
+    )
+
+
+def response_path(
+    series: StateSeries,
+    road_map: RoadMap | None,
+    specs: Mapping[int, VehicleSpec],
+    sff: SffConfig,
+    col: int,
+    start_row: int,
+    rows_out: np.ndarray,
+    response: str = "procedure",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x, y [m], yaw [rad] (R,) of `response` (lane centre as its lateral target) of column
+    `col` from start_row, at the log rows rows_out (R,) (the start state before start_row)."""
+    lanes = as_lane_table(road_map, sff.lane_step_m, sff.path_lanes)
+    rows = response_rows(series, lanes, specs, sff, col, np.array([start_row]), response)
+    tau = (series.t_s[rows_out] - series.t_s[start_row])[None, :]
+    lat = np.zeros(1) if response == "brake" else None
+    x, y, yaw, _ = rollout(rows, lanes, tau, blend_m=sff.blend_m, lateral_m=lat)
+    return x[0], y[0], yaw[0]
 
 
 def response_outcomes(
@@ -71,24 +125,17 @@ def response_outcomes(
     last_row: int,
     response: str,
     config: AvoidConfig,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(contact (S,) bool, margin [m]) of `response` of column `col` started at each of
-    start_rows (S,), against column `other`'s logged boxes up to last_row: contact when every
-    lateral target leaves an overlap; margin: the smallest box-to-box distance kept from the
-    LAST start without contact (its best lateral target), NaN if there is none."""
+    covered: bool = True,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """(contact (S,) bool, shown (S,) bool, margin [m]) of `response` of column `col` started
+    at each of start_rows (S,), against column `other`'s logged boxes up to last_row: contact
+    when every lateral target leaves an overlap; shown: no contact, and either the log covers
+    what follows (`covered`) or the response has come to a standstill by last_row (else the
+    log ends before the outcome is known); margin: the smallest box-to-box distance kept from
+    the LAST shown start (its best lateral target), NaN if there is none."""
     lanes = as_lane_table(road_map, sff.lane_step_m, sff.path_lanes)
     r = np.asarray(start_rows, dtype=np.int64)
-    kind = series.kind[r, col].astype(np.int64)
-    brake_by, _ = spec_tables(specs, kind, "max")
-    brake = np.array([brake_by[int(k)] for k in kind])
-    reaction = sff.reaction_s if response == "procedure" else 0.0
-    rows = build_rows(
-        x=series.x[r, col], y=series.y[r, col], yaw=series.yaw[r, col],
-        v=series.speed[r, col], a=series.accel[r, col], length_m=series.length[r, col],
-        width_m=series.width[r, col], lane=series.lane[r, col], t0_s=series.t_s[r],
-        reaction_s=np.full(r.size, reaction), brake_mps2=brake, margin_m=0.0,
-        along_lane=sff.procedure == "brake-along-lane" and lanes is not None, lanes=lanes,
-    )
+    rows = response_rows(series, lanes, specs, sff, col, r, response)
     cmp = np.arange(int(r.min()), last_row + 1)  # (J,) compared rows
     tau = series.t_s[cmp][None, :] - series.t_s[r][:, None]  # (S, J)
     live = (tau >= -1e-9) & series.valid[cmp, other][None, :]
@@ -111,15 +158,17 @@ def response_outcomes(
                    for f in ("x", "y", "yaw", "length", "width"))
     live_t = np.tile(live, (n_t, 1))
     contact = any_overlap(mine, theirs, live_t).reshape(n_t, r.size).all(axis=0)
-    ok = np.flatnonzero(~contact)
+    stopped = rows.stop_t_s <= series.t_s[last_row] + 1e-9
+    shown = ~contact & (covered | stopped)
+    ok = np.flatnonzero(shown)
     if ok.size == 0:
-        return contact, float("nan")
+        return contact, shown, float("nan")
     pick = ok[-1] + r.size * np.arange(n_t)  # the last avoiding start, every lateral target
     clear = ~any_overlap(tuple(np.broadcast_to(v, live_t.shape)[pick] for v in mine),
                          theirs, live_t[pick])
     dist = min_box_distance_m(tuple(np.broadcast_to(v, live_t.shape)[pick[clear]]
                                     for v in mine), theirs, live_t[pick[clear]])
-    return contact, float(dist.max())
+    return contact, shown, float(dist.max())
 
 def avoidability(
     series: StateSeries,
@@ -149,16 +198,18 @@ def avoidability(
             extra = v_row is not None and v_row < first and series.valid[v_row, cm]
             if extra:
                 starts = np.concatenate([[v_row], starts])
-            last_row = _compare_until(series, co, c.row, post)
+            last_row, covered = _compare_until(series, co, c.row, post)
             for response in RESPONSES:
-                contact, margin_m = response_outcomes(
-                    series, road_map, specs, sff, cm, co, starts, last_row, response, config
+                contact, shown, margin_m = response_outcomes(
+                    series, road_map, specs, sff, cm, co, starts, last_row, response, config,
+                    covered,
                 )
-                ok = np.flatnonzero(~contact[int(extra):]) + int(extra)
+                ok = np.flatnonzero(shown[int(extra):]) + int(extra)
+                open_ = int((~contact & ~shown)[int(extra):].sum())
                 at_v = None
                 hit = np.flatnonzero(starts == v_row) if v_row is not None else []
                 if len(hit):
-                    at_v = bool(~contact[hit[0]])
+                    at_v = bool(shown[hit[0]])
                 found.append(Avoidability(
                     actor=me,
                     response=response,
@@ -166,6 +217,7 @@ def avoidability(
                     last_step=int(series.steps[starts[ok[-1]]]) if ok.size else None,
                     margin_m=margin_m if ok.size else float("nan"),
                     at_other_violation=at_v,
+                    open_steps=open_,
                 ))
         c = dataclasses.replace(c, avoidability=tuple(found))
         out.append(dataclasses.replace(c, verdict=c.verdict[:-1] + "; " + avoid_sentence(c) + "."))

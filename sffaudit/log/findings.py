@@ -69,7 +69,10 @@ class Avoidability:
     response leaves no contact with the other vehicle (None: from no step in the window);
     margin_m: the smallest box-to-box distance [m] that response then keeps (NaN if None);
     at_other_violation: whether the response started at the step the OTHER vehicle first left
-    the SFF constraint still avoids the contact (None when the other never left it).
+    the SFF constraint still avoids the contact (None when the other never left it);
+    open_steps: start steps without contact in the log whose outcome the log's end leaves open
+    (the response still moving when the log, or the other's record, stops), not counted as
+    avoiding.
     """
 
     actor: int
@@ -78,6 +81,7 @@ class Avoidability:
     last_step: int | None
     margin_m: float
     at_other_violation: bool | None = None
+    open_steps: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -87,6 +91,7 @@ class Avoidability:
             "last_step": self.last_step,
             "margin_m": self.margin_m,
             "at_other_violation": self.at_other_violation,
+            "open_steps": self.open_steps,
         }
 
 

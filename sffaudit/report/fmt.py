@@ -176,6 +176,8 @@ def avoid_text(collision: Collision, name: Callable[[int], str] = str) -> str:
                 bits.append(f"{label} never (from step {a.first_step})")
             else:
                 bits.append(f"{label} until step {a.last_step} ({fmt_num(a.margin_m)} m)")
+            if a.open_steps:
+                bits[-1] += f" [{a.open_steps} later starts open: the log ends first]"
         flags = [a.at_other_violation for a in got if a.at_other_violation is not None]
         if flags:
             bits.append("avoidable at the other's violation: " + ("yes" if any(flags) else "no"))

@@ -1,7 +1,8 @@
 """The collisions section of `report.html`: the blame verdicts as a table and, for a drive
 without an ego, one picture per collision centred on the contact, with both vehicles
 highlighted and their claimed sets (with an ego, the ego's collisions are pictured among the
-moments, beside the ego's decision).
+moments, beside the ego's decision); for every drive one picture per collision of the logged
+paths beside each vehicle's safety procedure from its last avoidable step (`avoid_picture`).
 
 Vehicles are written with the drive's own ids (`actors.vehicle_id`).
 """
@@ -13,8 +14,11 @@ from collections.abc import Sequence
 from functools import partial
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from sffaudit.log.findings import Collision
 from sffaudit.report.actors import relabel, vehicle_id
+from sffaudit.report.avoid_picture import PathSet, side_by_side_png
 from sffaudit.report.fmt import (
     NA,
     avoid_text,
@@ -106,6 +110,59 @@ def collision_cards(
     return cards
 
 
+def _avoid_picture(result: AuditResult, c: Collision) -> str | None:
+    """PNG data URI: the logged paths of both vehicles beside, for each vehicle that could
+    still avoid the contact, its safety procedure from its last avoidable step (the other
+    replaying the log), boxes at the logged contact; None without an analysis."""
+    from sffaudit.audit.avoid import response_path
+    from sffaudit.audit.run import sff_config_for
+
+    if not c.avoidability:
+        return None
+    log, s = result.log, result.log.states
+    ca, cb = s.column(c.a_id), s.column(c.b_id)
+    avoid = [c.avoid(x, "procedure") for x in (c.a_id, c.b_id)]
+    starts = [int(np.searchsorted(s.steps, a.last_step)) for a in avoid if a and a.last_step
+              is not None]
+    lo = max(0, min([*starts, c.row - 40]) - 5)
+    rows = np.arange(lo, min(s.n_steps, c.row + 21))
+
+    def logged(col: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ok = s.valid[rows, col]
+        return tuple(np.where(ok, getattr(s, f)[rows, col], np.nan) for f in ("x", "y", "yaw"))
+
+    def size(col: int) -> tuple[float, float]:
+        return float(s.length[c.row, col]), float(s.width[c.row, col])
+
+    box = c.row - lo
+    worlds = [PathSet([logged(ca), logged(cb)], [size(ca), size(cb)], box, "logged")]
+    sff = sff_config_for(result.config)
+    for (me, other, actor), a in zip(((ca, cb, c.a_id), (cb, ca, c.b_id)), avoid, strict=True):
+        if a is None or a.last_step is None:
+            continue
+        start = int(np.searchsorted(s.steps, a.last_step))
+        x, y, yaw = response_path(s, log.road_map, log.meta.specs, sff, me, start, rows)
+        worlds.append(PathSet([(x, y, yaw), logged(other)], [size(me), size(other)], box,
+                              f"#{actor}: procedure from step {a.last_step}"))
+    return side_by_side_png(log.road_map, worlds, caption=f"collision at step {c.step}")
+
+
+def avoid_cards(result: AuditResult, collisions: Sequence[Collision]) -> list[str]:
+    """One picture per collision of logged and counterfactual paths (HTML)."""
+    meta = result.log.meta
+    name = partial(vehicle_id, meta)
+    cards = []
+    for c in collisions:
+        uri = _avoid_picture(result, c)
+        if uri is None:
+            continue
+        cards.append(
+            f"<div class='moment'><img alt='avoidability at step {c.step}' src='{uri}'>"
+            f"<div class='rationale'>{esc(avoid_text(c, name))}</div></div>"
+        )
+    return cards
+
+
 def collisions_section(result: AuditResult, maker: SceneMaker) -> str:
     """The blame verdicts table and, without an ego, a picture per collision."""
     n = len(result.collisions)
@@ -121,5 +178,11 @@ def collisions_section(result: AuditResult, maker: SceneMaker) -> str:
         )
         if n > len(shown):
             parts.append(f"<p class='muted'>{n - len(shown)} more collisions in the table.</p>")
+    if n:
+        parts.append(
+            "<h3>Could it have been avoided? Logged paths and each vehicle's safety procedure "
+            "from its last avoidable step</h3>"
+            + "".join(avoid_cards(result, result.collisions[:MAX_COLLISION_SCENES]))
+        )
     parts.append("</section>")
     return "".join(parts)

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from sffaudit.audit.avoid import response_rows
 from sffaudit.audit.box_distance import min_box_distance_m
 from sffaudit.audit.sff_replay import spec_tables
 from sffaudit.errors import ConfigError
@@ -35,7 +36,6 @@ from sffaudit.log.types import ActorFlag, ActorStates, StateSeries, TrafficLight
 from sffaudit.sff import SffConfig
 from sffaudit.sff.dynamics import dynamics
 from sffaudit.sff.lanes import as_lane_table
-from sffaudit.sff.procedure import build_rows
 from sffaudit.sff.response import lateral_targets_m, rollout
 from sffaudit.whatif.idm import LoggedPaths, fit_idm, idm_accel, leader_gaps
 
@@ -96,17 +96,8 @@ def _closed_form(log: RunLog, win: StateSeries, col: int, response: str,
                  sff: SffConfig) -> dict[str, np.ndarray]:
     """The actor's (H,) x, y, yaw, speed, accel of a closed-form response from row 0 of win."""
     lanes = as_lane_table(log.road_map, sff.lane_step_m, sff.path_lanes)
-    kind = win.kind[0, col : col + 1].astype(np.int64)
-    brake_by, _ = spec_tables(log.meta.specs, kind, "max")
-    one = {f: getattr(win, f)[0, col : col + 1] for f in ("x", "y", "yaw", "speed", "accel",
-                                                           "length", "width", "lane")}
-    rows = build_rows(
-        x=one["x"], y=one["y"], yaw=one["yaw"], v=one["speed"], a=one["accel"],
-        length_m=one["length"], width_m=one["width"], lane=one["lane"], t0_s=win.t_s[:1],
-        reaction_s=np.full(1, sff.reaction_s if response == "procedure" else 0.0),
-        brake_mps2=np.array([brake_by[int(kind[0])]]), margin_m=0.0,
-        along_lane=lanes is not None, lanes=lanes,
-    )
+    rows = response_rows(win, lanes, log.meta.specs, sff, col, np.zeros(1, np.int64), response)
+    one = {f: getattr(win, f)[0, col : col + 1] for f in ("length", "width")}
     tau = (win.t_s - win.t_s[0])[None, :]
     if response == "brake" and lanes is not None:
         targets = lateral_targets_m(rows, log.road_map.width_m[rows.lane], one["width"])[0]
