@@ -192,6 +192,13 @@ def run_speed_bench(
         )
         for stage, secs in result.timings_s.items():
             add(f"  audit stage: {stage}", f"{secs:.3f} s")
+        n_coll = len(result.collisions)
+        add(
+            "  avoidability per collision",
+            f"{result.timings_s['avoidability'] / n_coll:.3f} s" if n_coll else "n/a",
+            f"{n_coll} collisions in this log (python -m sffaudit.bench.avoid_speed LOG times "
+            "any log)",
+        )
         _timed_audit(run_log, AuditConfig(sff_integration="grid"))
         grid_s, grid = _timed_audit(run_log, AuditConfig(sff_integration="grid"))
         add(
