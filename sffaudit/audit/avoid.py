@@ -3,15 +3,15 @@
 For a collision of V with O at row r_c and each response of V (`sffaudit.sff.response`: its
 safety procedure, and maximum braking with steering inside its lane), the candidate start rows
 are r_c - window .. r_c (from V's spawn if later). From each candidate row r the response is
-rolled out in closed form from V's logged state at r, while O replays its logged trajectory;
-the rollout is compared with O at every logged row from r to r_c + post_s (the response has
-stopped by then or the contact is past) and no later than O's last row before it was marked
-COLLIDED after r_c (what the log holds after the contact is the crash's aftermath). Contact =
-the two true boxes overlap at some compared row; the margin is the smallest box-to-box
-distance [m] over the compared rows. A start counts as avoiding only when that is shown: the
-log covers the rows after the contact, or the response has stopped before the log (or the
-other's normal record) ends; starts left open by the log's end are counted (`open_steps`), not
-claimed (a run that stops at the ego's collision has no rows after it).
+rolled out in closed form from V's logged state at r, while O replays its logged trajectory
+(`other_boxes`) until its own record ends: post_s after the contact, the end of the log, or
+the row before it is marked COLLIDED (what the log holds after the contact is the crash's
+aftermath, and a run that stops at the ego's collision holds nothing after it); from there O
+goes on at constant velocity, the usual kinematic continuation. Both are compared at every
+step from r to r_c + post_s. Contact = the two true boxes overlap at some compared step; a
+start avoids only when there is no contact and V's response has come to a standstill by
+r_c + post_s (else it counts in `open_steps`); the margin is the smallest box-to-box distance
+[m] over the compared steps.
 
 All candidate rows, all compared rows and all lateral targets go through one batched rollout
 (numpy over (targets x candidates, rows)): no loop over steps. `last_step` is the latest
@@ -54,18 +54,30 @@ def _alive_from(series: StateSeries, col: int, row: int) -> int:
     return int(dead[-1] + 1) if dead.size else 0
 
 
-def _compare_until(series: StateSeries, col: int, row_c: int, post_rows: int) -> tuple[int, bool]:
-    """Last row (inclusive) at which the other vehicle's logged box is compared, and whether
-    the log covers what follows (the full post window, or the other left the road normally);
-    False when the log ends first or the other is marked COLLIDED (its aftermath)."""
+def _logged_until(series: StateSeries, col: int, row_c: int, post_rows: int) -> int:
+    """Last row (inclusive, >= row_c) of the other vehicle's own record after the contact: up
+    to post_rows after it, before the log ends, the vehicle leaves, or it is marked COLLIDED
+    (what follows is the crash's aftermath)."""
     last = min(series.n_steps - 1, row_c + post_rows)
     span = np.arange(row_c + 1, last + 1)
     collided = (series.flags[span, col] & np.uint32(ActorFlag.COLLIDED)) != 0
     gone = collided | ~series.valid[span, col]
-    if gone.any():
-        i = int(np.argmax(gone))
-        return int(span[i] - 1), not bool(collided[i])
-    return last, last == row_c + post_rows
+    return int(span[np.argmax(gone)] - 1) if gone.any() else last
+
+
+def other_boxes(
+    series: StateSeries, col: int, first_row: int, logged_last: int, n_rows: int, dt_s: float
+) -> tuple[np.ndarray, ...]:
+    """The other vehicle's boxes (x, y, yaw, length, width, valid), each (n_rows,), at the
+    times of rows first_row, first_row + 1, ...: logged up to logged_last, then continued at
+    constant velocity from its state there (also past the log's end)."""
+    j = np.arange(n_rows)
+    rows = np.minimum(first_row + j, logged_last)
+    extra_s = np.maximum(first_row + j - logged_last, 0) * dt_s
+    v, yaw = series.speed[rows, col], series.yaw[rows, col]
+    x = series.x[rows, col] + extra_s * v * np.cos(yaw)
+    y = series.y[rows, col] + extra_s * v * np.sin(yaw)
+    return x, y, yaw, series.length[rows, col], series.width[rows, col], series.valid[rows, col]
 
 
 def response_rows(
@@ -122,23 +134,26 @@ def response_outcomes(
     col: int,
     other: int,
     start_rows: np.ndarray,
-    last_row: int,
+    logged_last: int,
+    end_row: int,
     response: str,
     config: AvoidConfig,
-    covered: bool = True,
+    dt_s: float,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """(contact (S,) bool, shown (S,) bool, margin [m]) of `response` of column `col` started
-    at each of start_rows (S,), against column `other`'s logged boxes up to last_row: contact
-    when every lateral target leaves an overlap; shown: no contact, and either the log covers
-    what follows (`covered`) or the response has come to a standstill by last_row (else the
-    log ends before the outcome is known); margin: the smallest box-to-box distance kept from
-    the LAST shown start (its best lateral target), NaN if there is none."""
+    at each of start_rows (S,), against column `other` (`other_boxes`: logged to logged_last,
+    then constant velocity) at the times of the rows up to end_row (which may lie past the
+    log's end): contact when every lateral target leaves an overlap; shown: no contact and the
+    response at standstill by end_row; margin: the smallest box-to-box distance kept from the
+    LAST shown start (its best lateral target), NaN if there is none."""
     lanes = as_lane_table(road_map, sff.lane_step_m, sff.path_lanes)
     r = np.asarray(start_rows, dtype=np.int64)
     rows = response_rows(series, lanes, specs, sff, col, r, response)
-    cmp = np.arange(int(r.min()), last_row + 1)  # (J,) compared rows
-    tau = series.t_s[cmp][None, :] - series.t_s[r][:, None]  # (S, J)
-    live = (tau >= -1e-9) & series.valid[cmp, other][None, :]
+    first = int(r.min())
+    n_cmp = end_row - first + 1  # (J,) compared times, one per row from the first start
+    ox, oy, oyaw, olen, owid, oval = other_boxes(series, other, first, logged_last, n_cmp, dt_s)
+    tau = (first - r)[:, None] * dt_s + np.arange(n_cmp)[None, :] * dt_s  # (S, J)
+    live = (tau >= -1e-9) & oval[None, :]
     if response == "brake" and lanes is not None:
         lane_w = road_map.width_m[np.clip(rows.lane, 0, None)] if road_map is not None else 0.0
         targets = lateral_targets_m(rows, np.asarray(lane_w), series.width[r, col])  # (S, 3)
@@ -154,12 +169,11 @@ def response_outcomes(
                            lateral_m=lateral, steer_blend_m=config.steer_blend_m)
     length, width = np.tile(series.length[r, col], n_t), np.tile(series.width[r, col], n_t)
     mine = (x, y, yaw, length[:, None], width[:, None])
-    theirs = tuple(getattr(series, f)[cmp, other][None, :]
-                   for f in ("x", "y", "yaw", "length", "width"))
+    theirs = tuple(v[None, :] for v in (ox, oy, oyaw, olen, owid))
     live_t = np.tile(live, (n_t, 1))
     contact = any_overlap(mine, theirs, live_t).reshape(n_t, r.size).all(axis=0)
-    stopped = rows.stop_t_s <= series.t_s[last_row] + 1e-9
-    shown = ~contact & (covered | stopped)
+    stopped = rows.stop_t_s <= series.t_s[first] + (n_cmp - 1) * dt_s + 1e-9
+    shown = ~contact & stopped
     ok = np.flatnonzero(shown)
     if ok.size == 0:
         return contact, shown, float("nan")
@@ -198,11 +212,11 @@ def avoidability(
             extra = v_row is not None and v_row < first and series.valid[v_row, cm]
             if extra:
                 starts = np.concatenate([[v_row], starts])
-            last_row, covered = _compare_until(series, co, c.row, post)
+            logged_last = _logged_until(series, co, c.row, post)
             for response in RESPONSES:
                 contact, shown, margin_m = response_outcomes(
-                    series, road_map, specs, sff, cm, co, starts, last_row, response, config,
-                    covered,
+                    series, road_map, specs, sff, cm, co, starts, logged_last, c.row + post,
+                    response, config, dt_s,
                 )
                 ok = np.flatnonzero(shown[int(extra):]) + int(extra)
                 open_ = int((~contact & ~shown)[int(extra):].sum())
