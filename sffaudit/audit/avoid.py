@@ -165,8 +165,15 @@ def response_outcomes(
         for f in dataclasses.fields(rows)
     })
     lateral = targets.T.reshape(-1) if response == "brake" else None
-    x, y, yaw, _ = rollout(rep, lanes, np.tile(tau, (n_t, 1)), blend_m=sff.blend_m,
-                           lateral_m=lateral, steer_blend_m=config.steer_blend_m)
+    # Rolled out over elapsed steps only until the last standstill (the pose is constant from
+    # then on), then read off for every compared time: (targets x S, K) poses, K << J.
+    n_roll = int(min(n_cmp, np.ceil(np.max(rows.stop_t_s - rows.t0_s) / dt_s) + 2))
+    elapsed = np.broadcast_to(np.arange(n_roll) * dt_s, (n_t * r.size, n_roll))
+    px, py, pyaw, _ = rollout(rep, lanes, elapsed, blend_m=sff.blend_m, lateral_m=lateral,
+                              steer_blend_m=config.steer_blend_m)
+    k = np.clip(np.rint(tau / dt_s).astype(np.int64), 0, n_roll - 1)  # (S, J)
+    k = np.tile(k, (n_t, 1))
+    x, y, yaw = (np.take_along_axis(a, k, axis=1) for a in (px, py, pyaw))
     length, width = np.tile(series.length[r, col], n_t), np.tile(series.width[r, col], n_t)
     mine = (x, y, yaw, length[:, None], width[:, None])
     theirs = tuple(v[None, :] for v in (ox, oy, oyaw, olen, owid))
