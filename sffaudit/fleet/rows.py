@@ -15,6 +15,7 @@ import pandas as pd
 
 if TYPE_CHECKING:
     from sffaudit.audit.result import AuditResult
+    from sffaudit.log.findings import Collision
 
 
 def _exposure(result: AuditResult) -> dict[str, Any]:
@@ -34,6 +35,21 @@ def _exposure(result: AuditResult) -> dict[str, Any]:
         hours = float(s.valid.sum() * dt_s / 3600.0)
         basis = "all vehicles"
     return {"exposure_km": dist_m / 1000.0, "exposure_h": hours, "exposure_basis": basis}
+
+
+def _avoid_columns(c: Collision) -> dict[str, Any]:
+    """{a,b}_{procedure,brake}_avoid_step (the last step from which that response of the
+    collision's vehicle a / b still avoids it; None: from none) and ..._margin_m (`audit.avoid`)."""
+    out: dict[str, Any] = {}
+    for side, actor in (("a", c.a_id), ("b", c.b_id)):
+        for response in ("procedure", "brake"):
+            got = c.avoid(actor, response)
+            step = None if got is None else got.last_step
+            out[f"{side}_{response}_avoid_step"] = step
+            out[f"{side}_{response}_margin_m"] = (
+                None if got is None or step is None else float(got.margin_m)
+            )
+    return out
 
 
 def _pair_rho(pairs: pd.DataFrame, a: int, b: int, lo_step: int, hi_step: int) -> float:
@@ -97,6 +113,7 @@ def unit_rows(result: AuditResult, name: str) -> dict[str, Any]:
             "penetration_m": float(c.penetration_m),
             "rho_max_m2s": _pair_rho(result.pairs, c.a_id, c.b_id, c.step - window, c.step),
             "triggers": ",".join(c.triggers),
+            **_avoid_columns(c),
             "verdict": c.verdict,
         }
         for c in result.collisions

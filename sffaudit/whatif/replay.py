@@ -10,7 +10,9 @@ with `actor` replaced by its response and returns both worlds as state series ov
   `Observation` built from the counterfactual state (route: the lanes the actor drove in the
   log; lights: the logged ones), its control integrated by the kinematic bicycle of
   `sffaudit.sff.dynamics` (Euler, dt of the log), clipped to the actor's vehicle spec;
-- others "logged": everyone else replays the log (non-reactive, Waymax's log playback);
+- others "logged": everyone else replays the log (non-reactive, Waymax's log playback), but a
+  vehicle the log says collided with the actor goes on at constant velocity from that
+  collision (the log's aftermath, a stopped wreck, is not what it would have done);
   "reactive": everyone else is an IDM driver fitted to its own logged behaviour, following its
   logged path (`whatif.idm`), so it brakes for the counterfactual actor.
 
@@ -122,6 +124,33 @@ def _closed_form(log: RunLog, win: StateSeries, col: int, response: str,
     return {"x": x, "y": y, "yaw": yaw, "speed": v, "accel": accel, "steer": np.zeros_like(v)}
 
 
+def _undo_aftermath(log: RunLog, win: StateSeries, col: int, cf: dict[str, np.ndarray],
+                    valid: np.ndarray, body: dict[str, np.ndarray]) -> None:
+    """In place: every vehicle the log says collided with the replaced actor within the window
+    goes on at constant velocity from its state at that collision (what the log holds after it
+    is the crash's aftermath: stopped, flagged COLLIDED, removed)."""
+    ev = log.events
+    if ev.empty:
+        return
+    me = int(win.ids[col])
+    hit = ev[(ev["kind"] == "collision") & ((ev["actor"] == me) | (ev["other"] == me))
+             & (ev["step"] >= int(win.steps[0])) & (ev["step"] <= int(win.steps[-1]))]
+    for step, a, b in zip(hit["step"], hit["actor"], hit["other"], strict=True):
+        j = win.column(int(b) if int(a) == me else int(a))
+        r = int(np.searchsorted(win.steps, int(step)))
+        if j < 0 or not win.valid[r, j]:
+            continue
+        dt = (win.t_s[r:] - win.t_s[r])
+        v, yaw = win.speed[r, j], win.yaw[r, j]
+        cf["x"][r:, j] = win.x[r, j] + dt * v * np.cos(yaw)
+        cf["y"][r:, j] = win.y[r, j] + dt * v * np.sin(yaw)
+        cf["yaw"][r:, j], cf["speed"][r:, j], cf["accel"][r:, j] = yaw, v, 0.0
+        valid[r:, j] = True
+        for f in ("kind", "length", "width"):
+            body[f][r:, j] = getattr(win, f)[r, j]
+        body["flags"][r:, j] = win.flags[r, j] & ~np.uint32(ActorFlag.COLLIDED)
+
+
 def _lane_memory(log: RunLog, win: StateSeries) -> tuple[np.ndarray, np.ndarray]:
     """(H, N) next junction connector (-1 inside a junction or none ahead) and previous lane
     (-1 unknown) of every column, from its logged lanes (a backward and a forward fill)."""
@@ -223,6 +252,8 @@ def replay(log: RunLog, step: int, actor: int | None = None, response: str = "pr
     for f in ("kind", "length", "width"):
         body[f][:, col] = getattr(win, f)[0, col]
     body["flags"][:, col] = win.flags[0, col] & ~np.uint32(ActorFlag.COLLIDED)
+    if others == "logged":
+        _undo_aftermath(log, win, col, cf, valid, body)
     driver = _SffDriver(log, win, col) if response == "sff" else None
     if driver is None:
         for f, v in _closed_form(log, win, col, response, sff).items():
