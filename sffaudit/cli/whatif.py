@@ -31,7 +31,7 @@ def whatif(
         typer.Option(help="The others: replay the log, or react (IDM fitted to their log)."),
     ] = "logged",
     horizon_s: Annotated[
-        float, typer.Option(min=0.05, help="How long to replay from the step [s].")
+        float, typer.Option(min=0.05, help="How long to replay from the step \\[s].")
     ] = 10.0,
 ) -> None:
     """Re-run a log from one step with one actor doing something else; write the
