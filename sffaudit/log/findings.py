@@ -70,9 +70,8 @@ class Avoidability:
     margin_m: the smallest box-to-box distance [m] that response then keeps (NaN if None);
     at_other_violation: whether the response started at the step the OTHER vehicle first left
     the SFF constraint still avoids the contact (None when the other never left it);
-    open_steps: start steps without contact in the log whose outcome the log's end leaves open
-    (the response still moving when the log, or the other's record, stops), not counted as
-    avoiding.
+    open_steps: start steps without contact whose response was still moving when the
+    comparison ended (3 s after the contact), not counted as avoiding.
     """
 
     actor: int

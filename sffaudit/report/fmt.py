@@ -177,7 +177,7 @@ def avoid_text(collision: Collision, name: Callable[[int], str] = str) -> str:
             else:
                 bits.append(f"{label} until step {a.last_step} ({fmt_num(a.margin_m)} m)")
             if a.open_steps:
-                bits[-1] += f" [{a.open_steps} later starts open: the log ends first]"
+                bits[-1] += f" [{a.open_steps} starts undecided: still moving at the end]"
         flags = [a.at_other_violation for a in got if a.at_other_violation is not None]
         if flags:
             bits.append("avoidable at the other's violation: " + ("yes" if any(flags) else "no"))
