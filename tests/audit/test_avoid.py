@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sffaudit.audit import AuditConfig, audit_file
 from sffaudit.log import Event, EventKind, LightState
@@ -56,16 +57,24 @@ def test_distracted_follower_could_avoid_until_a_computed_step_the_stopped_leade
     assert "#1 could have avoided it" in c.verdict and "#0 could not have avoided it" in c.verdict
 
 
-def test_red_light_runner_ego_avoidable_only_before_a_computed_step(tmp_path: Path) -> None:
+@pytest.mark.parametrize("log_ends_at_contact", [False, True])
+def test_red_light_runner_ego_avoidable_only_before_a_computed_step(
+    tmp_path: Path, log_ends_at_contact: bool
+) -> None:
     # Ego (0) eastbound at 10 m/s on green; the NPC (1) northbound at 10 m/s runs its red: both
     # 40 m from the centre. The NPC occupies the ego's lane band |y| < 0.925 while its centre is
     # within 2.35 + 0.925 m of y = 0, t in (3.6725, 4.3275) s; a braking ego (slower than the
     # logged one, which meets it at once) avoids it iff its front is still short of the NPC's
-    # band x = -0.925 at the last sampled step of that interval, t = 4.30 s.
+    # band x = -0.925 at the last sampled step of that interval, t = 4.30 s. When the log ends
+    # at the contact (as a run does at the ego's collision), the runner's constant-velocity
+    # continuation must give the same answer.
     def events(k: int, st) -> list[Event]:
+        out = []
         if k == int(round(3.0 / DT_S)):
-            return [Event(k, k * DT_S, EventKind.RED_LIGHT, 1, x=0.0, y=-10.0, detail="lane 1")]
-        return []
+            out.append(Event(k, k * DT_S, EventKind.RED_LIGHT, 1, x=0.0, y=-10.0, detail="l1"))
+        if log_ends_at_contact and st.x[0] + 2.35 > -0.925 and st.y[1] + 2.35 > -0.925:
+            out.append(Event(k, k * DT_S, EventKind.COLLISION, 0, other=1))
+        return out
 
     log = write_scene(
         tmp_path / "runner.mcap",
@@ -75,7 +84,7 @@ def test_red_light_runner_ego_avoidable_only_before_a_computed_step(tmp_path: Pa
         140,
         lights=lambda k: [int(LightState.GREEN), int(LightState.RED)],
         events=events,
-        stop_on_contact=False,  # the runner drives on through (as SUMO's "warn")
+        stop_on_contact=log_ends_at_contact,  # else the runner drives on (SUMO's "warn")
     )
     (c,) = audit_file(log, CONFIG).collisions
     assert c.at_fault == (1,) and c.basis == "red_light"
