@@ -22,24 +22,19 @@ import torch
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorStates, LightState
 from sffaudit.predictor.checkpoint import load_checkpoint
-from sffaudit.predictor.envelope import (
-    DEFAULT_Q_MPS,
-    edge_profiles,
-    envelope,
-    leader_caps,
-    light_caps,
-    mode_progress,
-)
+from sffaudit.predictor.envelope import DEFAULT_Q_MPS, mode_progress, shift_progress
 from sffaudit.predictor.features import KindTable, state_features
+from sffaudit.predictor.kernel import EnvelopeInputs, learned_rho
 from sffaudit.predictor.model import ClaimPredictor, headings, rollout
-from sffaudit.predictor.modes import infer, pair_common_slices, stopped_after_s
+from sffaudit.predictor.modes import infer, stopped_after_s
 from sffaudit.predictor.raster import RasterConfig, StaticLayers, build_static_layers
 from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
+from sffaudit.sff.kernels.claims import RowInputs, lane_args
+from sffaudit.sff.kernels.ego_rho import slice_grid
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.potential import spacetime_kernel
-from sffaudit.sff.procedure import build_rows, path_poses, poses
+from sffaudit.sff.procedure import _route_path, build_rows
 
 
 def predict_trajectories(
@@ -188,7 +183,7 @@ def predictor_rho_for_accels(
     table (wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,);
     predicted: (progress (N, M, H) [m], prob (N, M)) if already inferred (rows of `states`;
     only the nearby ones are read), else one raster + CNN pass over the nearby actors."""
-    acc = np.asarray(accels_mps2, dtype=np.float64).reshape(-1)
+    acc = np.ascontiguousarray(accels_mps2, dtype=np.float64).reshape(-1)
     n, c = states.n, acc.shape[0]
     out = np.zeros((c, n))
     dx, dy = states.x - states.x[ego_row], states.y - states.y[ego_row]
@@ -197,29 +192,14 @@ def predictor_rho_for_accels(
     if near.shape[0] == 0 or c == 0:
         return out
     kinds = kinds or KindTable.from_specs(None)
-    mcfg = model.config
-    dt_lab = mcfg.label_dt_s
+    dt_lab = model.config.label_dt_s
     brake = np.broadcast_to(np.asarray(brake_mps2, dtype=np.float64), (n,))
     react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
                                        dtype=np.float64), (n,))
     along = config.procedure == "brake-along-lane" and lanes is not None
-    # the ego's procedure rows (one per candidate), then the others' frames (one per actor)
-    e = np.full(c, ego_row)
-    ego = build_rows(
-        x=states.x[e], y=states.y[e], yaw=states.yaw[e], v=states.speed[e], a=acc,
-        length_m=states.length[e], width_m=states.width[e], lane=states.lane[e],
-        t0_s=np.full(c, float(t0_s)), reaction_s=react[e].astype(np.float64),
-        brake_mps2=brake[e], margin_m=config.margin_m, along_lane=along,
-        lanes=lanes if along else None,
-        paths={i: ego_path for i in range(c)} if (ego_path is not None and along) else None,
-    )
-    oth = build_rows(
-        x=states.x[near], y=states.y[near], yaw=states.yaw[near], v=states.speed[near],
-        a=np.zeros(near.shape[0]), length_m=states.length[near], width_m=states.width[near],
-        lane=states.lane[near], t0_s=np.full(near.shape[0], float(t0_s)),
-        reaction_s=np.zeros(near.shape[0]), brake_mps2=brake[near], margin_m=config.margin_m,
-        along_lane=lanes is not None, lanes=lanes,
-    )
+    # the others' frames along their lanes, then the ego (its braking procedure) last
+    sel = np.append(near, ego_row)
+    ri = _row_inputs(states, sel, lanes, config, along, ego_path, brake, react)
     if predicted is None:
         crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
         feats = state_features(
@@ -231,58 +211,51 @@ def predictor_rho_for_accels(
         progress = mode_progress(accel, states.speed[near], dt_lab)
     else:
         progress, prob = predicted[0][near], predicted[1][near]
-    lo, hi = envelope(progress, prob, q_mps, dt_lab)
-    cap = np.minimum(
-        leader_caps(states.x[near], states.y[near], states.yaw[near], states.length[near], hi,
-                    np.ones(near.shape[0], dtype=bool)),
-        light_caps(oth.lane if lanes is not None else np.full(near.shape[0], -1), oth.s0,
-                   states.speed[near], states.length[near], brake[near], road_map.stop_lane,
-                   road_map.stop_s, stop_light_states(road_map, lights, light_ids))[:, None],
+    env = EnvelopeInputs(
+        np.ascontiguousarray(progress, dtype=np.float64), np.ascontiguousarray(prob, np.float64),
+        np.ascontiguousarray(states.length[near], dtype=np.float64), float(q_mps), dt_lab,
+        road_map.stop_lane.astype(np.int64), road_map.stop_s.astype(np.float64),
+        stop_light_states(road_map, lights, light_ids),
     )
-    dt = config.dt_claim_s
-    k0 = int(first_slice(t0_s, dt))
-    k_count = int(np.floor(config.max_horizon_s / dt + 1e-9)) + 2
-    tau = np.maximum((k0 + np.arange(k_count)) * dt - float(t0_s), 0.0)
-    sigma, stop_after = edge_profiles(lo, hi, cap, states.speed[near], brake[near], dt_lab, tau)
-    rows_n = sigma.shape[1]
-    rep = np.repeat(np.arange(near.shape[0]), rows_n)  # claim row -> index into near
-    hl, hw = oth.half_len[rep], oth.half_wid[rep]
-    stop_t = float(t0_s) + stop_after.reshape(-1)
-    sigma = sigma.reshape(-1, k_count)
-    # a sound reach: a footprint moves at most its path length (a chord is no longer than
-    # its arc) plus the lateral offset it blends out
-    reach = sigma.max(axis=1) + np.abs(oth.d0[rep]) + np.hypot(hl, hw)
-    # candidate (ego c, claim row r) pairs whose reach discs overlap
-    r_count = rep.shape[0]
-    ic = np.repeat(np.arange(c), r_count)
-    ir = np.tile(np.arange(r_count), c)
-    d2 = dx[near][rep][ir] ** 2 + dy[near][rep][ir] ** 2
-    ok = d2 < (reach[ir] + ego.reach_m[ic]) ** 2
-    ic, ir = ic[ok], ir[ok]
-    if ic.shape[0] == 0:
-        return out
-    n_common = np.minimum(
-        pair_common_slices(ego.stop_t_s[ic], stop_t[ir], np.full(ir.shape[0], float(t0_s)),
-                           config), k_count)
-    kc = int(max(n_common.max(), 1))
-    used, ir = np.unique(ir, return_inverse=True)  # pose only the rows some pair needs
-    # lane poses re-anchored at the actor's own pose: the lane frame's reconstruction of
-    # "now" (off by up to millimetres) must not make a standing queue touch its neighbours
-    sig = np.concatenate([np.zeros((used.shape[0], 1)), sigma[used, :kc]], axis=1)
-    pcx, pcy, pcyaw = path_poses(oth, lanes, config.blend_m, sig, rep[used])
-    own = near[rep[used]]
-    pcx = pcx[:, 1:] - pcx[:, :1] + states.x[own][:, None]
-    pcy = pcy[:, 1:] - pcy[:, :1] + states.y[own][:, None]
-    pcyaw = pcyaw[:, 1:] - pcyaw[:, :1] + states.yaw[own][:, None]
-    etau = np.broadcast_to(tau[:kc], (c, kc))
-    ecx, ecy, ecyaw = poses(ego, lanes if along else None, config.blend_m, etau)
-    rho, _ = spacetime_kernel(
-        np.concatenate([ecx, pcx]), np.concatenate([ecy, pcy]), np.concatenate([ecyaw, pcyaw]),
-        np.concatenate([ego.half_len, hl[used]]), np.concatenate([ego.half_wid, hw[used]]),
-        ic, c + ir, n_common, dt,
-    )
-    np.maximum.at(out, (ic, own[ir]), rho)
+    out[:, near] = learned_rho(ri, lane_args(lanes), env, acc, float(t0_s), slice_grid(config))
     return out
+
+
+def _row_inputs(states: ActorStates, sel: np.ndarray, lanes: LaneTable | None,
+                config: SffConfig, ego_along: bool, ego_path: np.ndarray | None,
+                brake: np.ndarray, react: np.ndarray) -> RowInputs:
+    """`rows_core` inputs of the rows `sel` (M,) of `states`, the ego last: the others along
+    their lanes (projected when off the table) at their procedure brake, no reaction; the ego
+    along its route (`ego_path`) when ego_along (brake-along-lane), with its reaction time."""
+    m = sel.shape[0]
+    lane = states.lane[sel].astype(np.int64)
+    along = np.full(m, lanes is not None)
+    along[-1] = ego_along
+    n_path = 1 if lanes is None else lanes.chain.shape[1]
+    path_lanes = np.full((m, n_path), -1, dtype=np.int64)
+    if lanes is not None:
+        bad = along & ((lane < 0) | (lane >= lanes.n_lanes))
+        if np.any(bad):  # rare: project like `procedure.build_rows`
+            xy = np.stack([states.x[sel][bad], states.y[sel][bad]], 1)
+            lane[bad] = lanes.road_map.project(xy, states.yaw[sel][bad])[0]
+        along &= lane >= 0
+        lane = np.where(along, lane, 0)
+        path_lanes = np.where(along[:, None], lanes.chain[lane], -1)
+        if ego_path is not None and along[-1]:
+            path_lanes[-1] = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
+    else:
+        lane = np.zeros(m, dtype=np.int64)
+    a = np.zeros(m)
+    rt = np.zeros(m)
+    rt[-1] = react[sel[-1]]
+    f64 = [np.ascontiguousarray(q[sel], dtype=np.float64)
+           for q in (states.x, states.y, states.yaw)]
+    return RowInputs(
+        *f64, np.maximum(states.speed[sel], 0.0).astype(np.float64), a, lane, along, path_lanes,
+        rt, np.ascontiguousarray(brake[sel], dtype=np.float64),
+        (0.5 * states.length[sel] + config.margin_m).astype(np.float64),
+        (0.5 * states.width[sel] + config.margin_m).astype(np.float64),
+    )
 
 
 def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
@@ -296,25 +269,6 @@ def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
     table = np.full(max(int(ids.max()), int(sig.max())) + 1, int(LightState.OFF), np.int64)
     table[ids] = np.asarray(lights, dtype=np.int64)
     return np.where(sig >= 0, table[np.maximum(sig, 0)], out)
-
-
-def shift_progress(progress: np.ndarray, elapsed_s: float, dt_s: float) -> np.ndarray:
-    """Progress profiles (B, M, H) [m] at t = (i + 1) dt_s after an inference, re-based to
-    elapsed_s [s] later: P(elapsed + t) - P(elapsed), linear between the points (P(0) = 0)
-    and continued at the last interval's speed past the horizon."""
-    b, m, h = progress.shape
-    p = np.concatenate([np.zeros((b, m, 1)), progress], axis=2)  # t = 0 .. H dt
-    v_end = (p[..., -1] - p[..., -2]) / dt_s
-
-    def at(t: np.ndarray) -> np.ndarray:
-        idx = np.clip(t / dt_s, 0.0, h)
-        i0 = np.minimum(np.floor(idx).astype(np.int64), h - 1)
-        f = idx - i0
-        inside = p[..., i0] * (1.0 - f) + p[..., i0 + 1] * f
-        return inside + v_end[..., None] * np.clip(t - h * dt_s, 0.0, None)
-
-    t = (np.arange(h) + 1.0) * dt_s
-    return at(t + elapsed_s) - at(np.array([elapsed_s]))
 
 
 class PredictorClaims:

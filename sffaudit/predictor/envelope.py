@@ -26,7 +26,10 @@ rows' box lengths (4 rows of a 4.5 m car with 0.6 m margins: up to 17 m).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from sffaudit.log.names import MOVING_MPS
 from sffaudit.log.types import LightState
@@ -38,6 +41,7 @@ LEADER_YAW_RAD = 0.6
 DEFAULT_P_MIN = 0.1
 # widening [m/s] when a checkpoint carries no calibration (claims.q_mps of its .json)
 DEFAULT_Q_MPS = 0.5
+RED_STATE = int(LightState.RED)
 
 
 def mode_progress(accel: np.ndarray, speed0_mps: np.ndarray, dt_s: float) -> np.ndarray:
@@ -50,35 +54,62 @@ def mode_progress(accel: np.ndarray, speed0_mps: np.ndarray, dt_s: float) -> np.
     return np.cumsum(np.hypot(step[..., 0], step[..., 1]), axis=1).reshape(b, m, h)
 
 
+@njit(cache=True)
 def envelope(progress: np.ndarray, prob: np.ndarray, q_mps: float, dt_s: float,
              p_min: float = DEFAULT_P_MIN) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (B, H) [m]: the widened progress interval over the likely modes (module doc,
     step 1). progress (B, M, H) [m]; prob (B, M); q_mps [m/s] widening per second."""
-    keep = (prob >= p_min) | (prob == prob.max(axis=1, keepdims=True))
-    t = (np.arange(progress.shape[2]) + 1.0) * dt_s
-    hi = np.where(keep[..., None], progress, -np.inf).max(axis=1) + q_mps * t
-    lo = np.maximum(np.where(keep[..., None], progress, np.inf).min(axis=1) - q_mps * t, 0.0)
-    return np.maximum.accumulate(lo, axis=1), np.maximum.accumulate(hi, axis=1)
+    b, m, h = progress.shape
+    lo = np.empty((b, h))
+    hi = np.empty((b, h))
+    for i in range(b):
+        p_max = -np.inf
+        for j in range(m):
+            p_max = max(p_max, prob[i, j])
+        run_lo, run_hi = -np.inf, -np.inf
+        for k in range(h):
+            top, bottom = -np.inf, np.inf
+            for j in range(m):
+                if prob[i, j] >= p_min or prob[i, j] == p_max:
+                    top = max(top, progress[i, j, k])
+                    bottom = min(bottom, progress[i, j, k])
+            t = (k + 1.0) * dt_s
+            run_hi = max(run_hi, top + q_mps * t)
+            run_lo = max(run_lo, max(bottom - q_mps * t, 0.0))
+            lo[i, k], hi[i, k] = run_lo, run_hi
+    return lo, hi
 
 
+@njit(cache=True)
 def leader_caps(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, length_m: np.ndarray,
                 hi: np.ndarray, leader_ok: np.ndarray) -> np.ndarray:
     """(B, H) [m] the most progress each actor can make without passing its leader's rear
     (inf without a leader). x, y [m], yaw [rad], length_m [m], leader_ok (bool: may lead):
-    (B,); hi (B, H) [m] every actor's own high edge."""
-    dx, dy = x[None, :] - x[:, None], y[None, :] - y[:, None]  # (i, j): j relative to i
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    fwd, lat = c * dx + s * dy, -s * dx + c * dy
-    dyaw = np.abs(np.angle(np.exp(1j * (yaw[None, :] - yaw[:, None]))))
-    ahead = (fwd > 0) & (np.abs(lat) < LEADER_LAT_M) & (dyaw < LEADER_YAW_RAD) & leader_ok[None, :]
-    np.fill_diagonal(ahead, False)
-    gap = np.where(ahead, fwd - 0.5 * (length_m[:, None] + length_m[None, :]), np.inf)
-    lead = np.argmin(gap, axis=1)
-    has = np.isfinite(gap[np.arange(x.shape[0]), lead])
-    cap = np.maximum(gap[np.arange(x.shape[0]), lead], 0.0)[:, None] + hi[lead]
-    return np.where(has[:, None], cap, np.inf)
+    (B,); hi (B, H) [m] every actor's own high edge. The leader is the actor ahead with the
+    smallest gap (the first on ties)."""
+    b, h = hi.shape
+    out = np.full((b, h), np.inf)
+    for i in range(b):
+        c, s = math.cos(yaw[i]), math.sin(yaw[i])
+        best, lead = np.inf, -1
+        for j in range(b):
+            if j == i or not leader_ok[j]:
+                continue
+            dx, dy = x[j] - x[i], y[j] - y[i]
+            fwd, lat = c * dx + s * dy, -s * dx + c * dy
+            d = yaw[j] - yaw[i]
+            dyaw = abs(math.atan2(math.sin(d), math.cos(d)))
+            if fwd > 0 and abs(lat) < LEADER_LAT_M and dyaw < LEADER_YAW_RAD:
+                gap = fwd - 0.5 * (length_m[i] + length_m[j])
+                if gap < best:
+                    best, lead = gap, j
+        if lead >= 0:
+            for k in range(h):
+                out[i, k] = max(best, 0.0) + hi[lead, k]
+    return out
 
 
+@njit(cache=True)
 def light_caps(lane: np.ndarray, s0_m: np.ndarray, speed_mps: np.ndarray, length_m: np.ndarray,
                brake_mps2: np.ndarray, stop_lane: np.ndarray, stop_s_m: np.ndarray,
                stop_light: np.ndarray) -> np.ndarray:
@@ -86,13 +117,19 @@ def light_caps(lane: np.ndarray, s0_m: np.ndarray, speed_mps: np.ndarray, length
     its lane, if it can still stop there at brake_mps2 (inf otherwise). lane, s0_m (arc
     length on it), speed_mps, length_m, brake_mps2: (B,); stop_lane, stop_s_m, stop_light (S,)
     the stop lines and the LightState of their signal (OFF when unsignalised)."""
-    red = stop_light == int(LightState.RED)
-    dist = stop_s_m[None, :] - s0_m[:, None] - 0.5 * length_m[:, None]  # (B, S)
-    hit = (lane[:, None] == stop_lane[None, :]) & red[None, :] & (dist >= 0.0)
-    can_stop = speed_mps[:, None] ** 2 / (2.0 * brake_mps2[:, None]) <= dist
-    return np.where(hit & can_stop, dist, np.inf).min(axis=1, initial=np.inf)
+    b = lane.shape[0]
+    out = np.full(b, np.inf)
+    for i in range(b):
+        for q in range(stop_lane.shape[0]):
+            if lane[i] != stop_lane[q] or stop_light[q] != RED_STATE:
+                continue
+            dist = stop_s_m[q] - s0_m[i] - 0.5 * length_m[i]
+            if dist >= 0.0 and speed_mps[i] ** 2 / (2.0 * brake_mps2[i]) <= dist:
+                out[i] = min(out[i], dist)
+    return out
 
 
+@njit(cache=True)
 def edge_profiles(lo: np.ndarray, hi: np.ndarray, cap: np.ndarray, speed0_mps: np.ndarray,
                   brake_mps2: np.ndarray, dt_s: float, tau_s: np.ndarray,
                   rows: int = ENVELOPE_ROWS) -> tuple[np.ndarray, np.ndarray]:
@@ -100,34 +137,73 @@ def edge_profiles(lo: np.ndarray, hi: np.ndarray, cap: np.ndarray, speed0_mps: n
 
     lo, hi, cap (B, H) [m]; speed0_mps, brake_mps2 (B,); tau_s (K,) [s] elapsed times >= 0.
     Returns sigma (B, rows, K) [m] (row j at lo + j / (rows - 1) (hi - lo), capped, braking
-    at brake_mps2 from its last speed after the horizon) and stop_after_s (B, rows) [s], the
-    time after now from which the row stands still."""
+    at brake_mps2 from its last speed after the horizon; a capped edge that would pass its
+    cap has stopped there) and stop_after_s (B, rows) [s], the time after now from which the
+    row stands still (the end of its last interval faster than MOVING_MPS, or its stop after
+    the horizon)."""
     b, h = hi.shape
-    hi_c = np.minimum(hi, cap)
-    lo_c = np.minimum(lo, hi_c)
-    frac = np.linspace(0.0, 1.0, rows)[None, :, None]
-    prof = lo_c[:, None, :] + frac * (hi_c - lo_c)[:, None, :]  # (B, rows, H)
-    prof = np.concatenate([np.zeros((b, rows, 1)), prof], axis=2)  # t = 0 .. H dt
-    v_end = np.maximum((prof[..., -1] - prof[..., -2]) / dt_s, 0.0)  # (B, rows)
-    brake = np.maximum(brake_mps2, 1e-3)[:, None]
-    # a capped edge is clamped where it would pass the cap: it has stopped there
-    v_end = np.where(np.isfinite(cap[:, -1])[:, None]
-                     & (hi[:, None, -1] > cap[:, None, -1] + 1e-9), 0.0, v_end)
+    n_tau = tau_s.shape[0]
     t_hor = h * dt_s
-    tau = np.asarray(tau_s, dtype=np.float64)
-    idx = np.clip(tau / dt_s, 0.0, h)
-    i0 = np.minimum(np.floor(idx).astype(np.int64), h - 1)
-    f = idx - i0
-    inside = prof[..., i0] * (1.0 - f) + prof[..., i0 + 1] * f  # (B, rows, K)
-    after = np.clip(tau - t_hor, 0.0, None)[None, None, :]
-    tb = np.minimum(after, (v_end / brake)[..., None])
-    sigma = inside + v_end[..., None] * tb - 0.5 * brake[..., None] * tb**2
-    step_speed = np.diff(prof, axis=2) / dt_s  # (B, rows, H)
-    moving = np.concatenate([(speed0_mps > MOVING_MPS)[:, None, None].repeat(rows, 1),
-                             step_speed > MOVING_MPS], axis=2)
-    last = np.where(moving.any(2), h - np.argmax(moving[..., ::-1], axis=2), 0)
-    stop_after = np.where(v_end > MOVING_MPS, t_hor + v_end / brake, np.minimum(last, h) * dt_s)
+    sigma = np.empty((b, rows, n_tau))
+    stop_after = np.empty((b, rows))
+    prof = np.empty(h + 1)
+    for i in range(b):
+        brake = max(brake_mps2[i], 1e-3)
+        clamped = math.isfinite(cap[i, h - 1]) and hi[i, h - 1] > cap[i, h - 1] + 1e-9
+        for r in range(rows):
+            frac = r / (rows - 1.0) if rows > 1 else 0.0
+            prof[0] = 0.0
+            last = 0  # the end of the last moving interval (0: none moves)
+            for k in range(h):
+                hi_c = min(hi[i, k], cap[i, k])
+                lo_c = min(lo[i, k], hi_c)
+                prof[k + 1] = lo_c + frac * (hi_c - lo_c)
+                if (prof[k + 1] - prof[k]) / dt_s > MOVING_MPS:
+                    last = k + 1
+            v_end = 0.0 if clamped else max((prof[h] - prof[h - 1]) / dt_s, 0.0)
+            for q in range(n_tau):
+                idx = min(max(tau_s[q] / dt_s, 0.0), float(h))
+                i0 = min(int(math.floor(idx)), h - 1)
+                f = idx - i0
+                inside = prof[i0] * (1.0 - f) + prof[i0 + 1] * f
+                tb = min(max(tau_s[q] - t_hor, 0.0), v_end / brake)
+                sigma[i, r, q] = inside + v_end * tb - 0.5 * brake * tb * tb
+            if v_end > MOVING_MPS:
+                stop_after[i, r] = t_hor + v_end / brake
+            else:
+                stop_after[i, r] = min(last, h) * dt_s
     return sigma, stop_after
+
+
+@njit(cache=True)
+def shift_progress(progress: np.ndarray, elapsed_s: float, dt_s: float) -> np.ndarray:
+    """Progress profiles (B, M, H) [m] at t = (i + 1) dt_s after an inference, re-based to
+    elapsed_s [s] later: P(elapsed + t) - P(elapsed), linear between the points (P(0) = 0)
+    and continued at the last interval's speed past the horizon."""
+    b, m, h = progress.shape
+    out = np.empty((b, m, h))
+    p = np.empty(h + 1)
+    for i in range(b):
+        for j in range(m):
+            p[0] = 0.0
+            for k in range(h):
+                p[k + 1] = progress[i, j, k]
+            v_end = (p[h] - p[h - 1]) / dt_s
+            base = _progress_at(p, v_end, elapsed_s, dt_s)
+            for k in range(h):
+                out[i, j, k] = _progress_at(p, v_end, (k + 1.0) * dt_s + elapsed_s, dt_s) - base
+    return out
+
+
+@njit(cache=True, inline="always")
+def _progress_at(p: np.ndarray, v_end: float, t: float, dt_s: float) -> float:
+    """Progress [m] of the profile p (H + 1,) (p[0] = 0 now) at time t [s]: linear between
+    the points, continued at v_end [m/s] past the horizon."""
+    h = p.shape[0] - 1
+    idx = min(max(t / dt_s, 0.0), float(h))
+    i0 = min(int(math.floor(idx)), h - 1)
+    f = idx - i0
+    return p[i0] * (1.0 - f) + p[i0 + 1] * f + v_end * max(t - h * dt_s, 0.0)
 
 
 def calibrate_q(progress: np.ndarray, prob: np.ndarray, actual: np.ndarray, dt_s: float,

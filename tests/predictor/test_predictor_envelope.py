@@ -4,7 +4,7 @@ hand-computed values and direct counts."""
 import numpy as np
 
 from sffaudit.log.types import LightState
-from sffaudit.predictor.claims import shift_progress
+from sffaudit.predictor.envelope import shift_progress
 from sffaudit.predictor.envelope import (
     calibrate_q,
     coverage,
