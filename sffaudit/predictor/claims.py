@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -271,6 +271,30 @@ def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
     return np.where(sig >= 0, table[np.maximum(sig, 0)], out)
 
 
+class PredictionCache(NamedTuple):
+    """The latest prediction of each actor: ids (A,) sorted, t_s (A,) [s] when it was
+    inferred, progress (A, M, H) [m] and prob (A, M) as inferred then."""
+
+    ids: np.ndarray
+    t_s: np.ndarray
+    progress: np.ndarray
+    prob: np.ndarray
+
+
+def _merge(cache: PredictionCache | None, ids: np.ndarray, t_s: float, progress: np.ndarray,
+           prob: np.ndarray) -> PredictionCache:
+    """`cache` with the fresh predictions of `ids` (B,) at t_s [s] replacing their old ones."""
+    t = np.full(ids.shape[0], t_s)
+    if cache is not None:
+        keep = ~np.isin(cache.ids, ids)
+        ids = np.concatenate([cache.ids[keep], ids])
+        t = np.concatenate([cache.t_s[keep], t])
+        progress = np.concatenate([cache.progress[keep], progress])
+        prob = np.concatenate([cache.prob[keep], prob])
+    order = np.argsort(ids, kind="stable")
+    return PredictionCache(ids[order], t[order], progress[order], prob[order])
+
+
 class PredictorClaims:
     """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
 
@@ -279,10 +303,12 @@ class PredictorClaims:
     .json, written by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the
     map's raster layers once; `rho_for_accels` has the signature of
     `sffaudit.sff.ego_rho_for_accels` (plus optional lights) and returns (C, N) rho.
-    Inference: one batched raster + CNN pass over every nearby actor at most every
-    infer_every_s [s] (and whenever an actor without a prediction comes near); in between,
-    each actor's predicted progress is re-based to the elapsed time (`shift_progress`), while
-    envelope, caps, stop and lane poses are rebuilt from the current states every call.
+    Inference: one batched raster + CNN pass over every nearby actor whenever one of them has
+    no prediction younger than infer_every_s [s] (a new actor, or every infer_every_s); the
+    predictions are kept per actor id (`PredictionCache`), and in between each actor's
+    predicted progress is re-based to its own elapsed time (`shift_progress`), while envelope,
+    caps, stop and lane poses are rebuilt from the current states every call (the policy's
+    candidates, its junction gate, creep and lane-change checks all read the same cache).
     infer_every_s = 0 infers at every call."""
 
     __slots__ = ("_cache", "infer_every_s", "kinds", "model", "q_mps", "road_map", "static")
@@ -296,7 +322,7 @@ class PredictorClaims:
         self.static = build_static_layers(road_map, raster)
         self.kinds = KindTable.from_specs(vehicle_specs)
         self.infer_every_s = float(infer_every_s)
-        self._cache: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._cache: PredictionCache | None = None
 
     def _predicted(self, states: ActorStates, near: np.ndarray, t0_s: float,
                    lights: np.ndarray | None, light_ids: np.ndarray | None
@@ -310,9 +336,15 @@ class PredictorClaims:
             return progress, prob
         ids = states.id[near]
         c = self._cache
-        fresh = (c is None or not (0.0 <= t0_s - c[0] < self.infer_every_s - 1e-9)
-                 or not np.isin(ids, c[1]).all())
-        if fresh:
+        if c is not None and t0_s < c.t_s.max(initial=-np.inf) - 1e-9:
+            c = None  # time went back: a new run
+        if c is not None:
+            at = np.minimum(np.searchsorted(c.ids, ids), c.ids.shape[0] - 1)
+            known = c.ids[at] == ids
+            age = np.where(known, t0_s - c.t_s[at], np.inf)
+        if c is None or np.any(age >= self.infer_every_s - 1e-9):
+            # one batch over every nearby actor (a call costs about the same for 1 or 10),
+            # merged into the cache: actors out of this call keep their predictions
             crops = rasterize_states(self.static, states, rows=near, lights=lights,
                                      light_ids=light_ids)
             feats = state_features(
@@ -322,13 +354,10 @@ class PredictorClaims:
             )
             accel, p_near = infer(self.model, crops, feats)
             prog_near = mode_progress(accel, states.speed[near], cfg.label_dt_s)
-            order = np.argsort(ids)
-            self._cache = (float(t0_s), ids[order], prog_near[order], p_near[order])
+            self._cache = _merge(c, ids, float(t0_s), prog_near, p_near)
         else:
-            t_c, c_ids, c_prog, c_prob = c
-            at = np.searchsorted(c_ids, ids)
-            prog_near = shift_progress(c_prog[at], t0_s - t_c, cfg.label_dt_s)
-            p_near = c_prob[at]
+            prog_near = shift_progress(c.progress[at], age, cfg.label_dt_s)
+            p_near = c.prob[at]
         progress[near], prob[near] = prog_near, p_near
         return progress, prob
 

@@ -176,10 +176,10 @@ def edge_profiles(lo: np.ndarray, hi: np.ndarray, cap: np.ndarray, speed0_mps: n
 
 
 @njit(cache=True)
-def shift_progress(progress: np.ndarray, elapsed_s: float, dt_s: float) -> np.ndarray:
+def shift_progress(progress: np.ndarray, elapsed_s: np.ndarray, dt_s: float) -> np.ndarray:
     """Progress profiles (B, M, H) [m] at t = (i + 1) dt_s after an inference, re-based to
-    elapsed_s [s] later: P(elapsed + t) - P(elapsed), linear between the points (P(0) = 0)
-    and continued at the last interval's speed past the horizon."""
+    elapsed_s (B,) [s] later: P(elapsed + t) - P(elapsed), linear between the points (P(0) =
+    0) and continued at the last interval's speed past the horizon."""
     b, m, h = progress.shape
     out = np.empty((b, m, h))
     p = np.empty(h + 1)
@@ -189,9 +189,10 @@ def shift_progress(progress: np.ndarray, elapsed_s: float, dt_s: float) -> np.nd
             for k in range(h):
                 p[k + 1] = progress[i, j, k]
             v_end = (p[h] - p[h - 1]) / dt_s
-            base = _progress_at(p, v_end, elapsed_s, dt_s)
+            base = _progress_at(p, v_end, elapsed_s[i], dt_s)
             for k in range(h):
-                out[i, j, k] = _progress_at(p, v_end, (k + 1.0) * dt_s + elapsed_s, dt_s) - base
+                out[i, j, k] = _progress_at(p, v_end, (k + 1.0) * dt_s + elapsed_s[i],
+                                            dt_s) - base
     return out
 
 

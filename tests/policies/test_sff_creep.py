@@ -38,8 +38,12 @@ def test_creep_takes_the_smallest_candidate_above_creep_accel_only_past_stopped_
     target = np.zeros(2)
     clear = SimpleNamespace(config=SimpleNamespace(tol=1e-6), creep_clear=lambda *a: True)
     stopped = _states([0.0, 0.0, 0.0])
-    assert creep_index(stopped, rows, grid, rho, 2, target, clear, 0.0, rows, 0.5) == (4, True)
+
+    def args(pot):
+        return rows, grid, rho, 2, target, pot, 0.0, rows, 0.5, None
+
+    assert creep_index(stopped, *args(clear)) == (4, True)
     moving = _states([0.0, 2.0, 0.0])  # the same rise from a moving actor: no creep
-    assert creep_index(moving, rows, grid, rho, 2, target, clear, 0.0, rows, 0.5) == (2, False)
+    assert creep_index(moving, *args(clear)) == (2, False)
     blocked = SimpleNamespace(config=clear.config, creep_clear=lambda *a: False)
-    assert creep_index(stopped, rows, grid, rho, 2, target, blocked, 0.0, rows, 0.5) == (2, False)
+    assert creep_index(stopped, *args(blocked)) == (2, False)

@@ -4,7 +4,6 @@ hand-computed values and direct counts."""
 import numpy as np
 
 from sffaudit.log.types import LightState
-from sffaudit.predictor.envelope import shift_progress
 from sffaudit.predictor.envelope import (
     calibrate_q,
     coverage,
@@ -12,6 +11,7 @@ from sffaudit.predictor.envelope import (
     envelope,
     leader_caps,
     light_caps,
+    shift_progress,
 )
 
 DT = 0.2
@@ -90,7 +90,7 @@ def test_own_stop_after_the_horizon_and_caps():
 
 def test_shift_progress_rebases_a_profile():
     prog = (3.0 * T + 0.5 * T**2)[None, None]  # v0 3 m/s, +1 m/s^2
-    got = shift_progress(prog, 0.4, DT)  # exactly two label intervals later
+    got = shift_progress(prog, np.array([0.4]), DT)  # exactly two label intervals later
     t = T
     want = (3.0 * (t + 0.4) + 0.5 * (t + 0.4) ** 2) - (3.0 * 0.4 + 0.5 * 0.16)
     np.testing.assert_allclose(got[0, 0, :-2], want[:-2], atol=1e-9)  # inside the horizon

@@ -9,6 +9,8 @@ stopped actors (never from a moving one) and whose claim, with the audit-size fo
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sffaudit.log import ActorStates
@@ -28,12 +30,14 @@ def creep_index(
     t0_s: float,
     ego_path: np.ndarray,
     creep_accel_mps2: float,
+    lights: Any,
 ) -> tuple[int, bool]:
     """(index, True) of the creeping candidate of `grid` (C,) [m/s^2], or (chosen, False).
 
     st: the states `rows` (R,) index (ego first; cut-in ghosts appended); rho (C, R - 1)
     [m^2 s] the candidates' potentials with rows[1:]; target: the selection's pair targets;
-    ego_path: the ego's route path lanes."""
+    ego_path: the ego's route path lanes; lights: the observation's TrafficLights (the claim
+    source may read them)."""
     moving = st.speed[rows[1:]] > MOVING_MPS
     ok = np.flatnonzero(grid >= creep_accel_mps2 - 1e-9)
     if ok.size == 0:
@@ -42,7 +46,7 @@ def creep_index(
     excess = np.maximum(rho[i] - target - potential.config.tol, 0.0)
     if np.any(excess[moving] > 0.0):
         return chosen, False
-    if not potential.creep_clear(st, rows, float(grid[i]), t0_s, ego_path):
+    if not potential.creep_clear(st, rows, float(grid[i]), t0_s, ego_path, lights):
         return chosen, False
     return i, True
 
@@ -57,11 +61,13 @@ def creep_step(
     t0_s: float,
     ego_path: np.ndarray,
     creep_accel_mps2: float,
+    lights: Any,
 ) -> tuple[int, bool, np.ndarray, np.ndarray]:
     """(index, creeping, hit_ids, hit_rho): `creep_index` applied to the selection `sel`, with
     the positive pairs (ids sorted, potentials) of the creeping candidate when it creeps."""
     index, creeping = creep_index(
-        st, rows, grid, rho, sel.index, sel.target, potential, t0_s, ego_path, creep_accel_mps2
+        st, rows, grid, rho, sel.index, sel.target, potential, t0_s, ego_path, creep_accel_mps2,
+        lights,
     )
     if not creeping:
         return sel.index, False, sel.hit_ids, sel.hit_rho

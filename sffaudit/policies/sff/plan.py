@@ -12,7 +12,9 @@ than their work); one call pays it once.
 The gate's potential is the policy's (`sffaudit.sff.kernels.ego_rho.ego_rows_rho_gather`, the
 same kernel `EgoPotential.gate_blocked` calls). When a gate row has no lane in the lane table,
 the kernel leaves the gate undecided (`Plan.gate_pending`) and the caller decides it with
-`EgoPotential.gate_blocked` (which projects the row), then `hold_choice` and `nominal_accel`.
+`EgoPotential.gate_blocked` (which projects the row), then `hold_choice` and `nominal_accel`;
+so it does when the others' claims come from the learned predictor (`GateInputs.learned`):
+`gate_blocked` then asks the predictor's claims, as the candidates do.
 The pure-pursuit point along the path (`lateral.pursuit_point`) is computed here too; a lane
 change's point (rare) is the caller's.
 """
@@ -50,11 +52,13 @@ from sffaudit.sff.kernels.ego_rho import GatherSpec, StateColumns, ego_rows_rho_
 
 class GateInputs(NamedTuple):
     """What the entry gate's potential needs besides the rules: the observation's state
-    columns, the potential's tables and the time t0 [s]."""
+    columns, the potential's tables and the time t0 [s]; learned: the others' claims come from
+    the predictor (torch), so the gate is left to the caller (`Plan.gate_pending`)."""
 
     states: StateColumns
     tables: PotentialTables
     t0_s: float
+    learned: bool
 
 
 class Plan(NamedTuple):
@@ -120,6 +124,8 @@ def plan_step(
     hold = junction_hold(path, nom.accel_mps2, ego, actors, road, light_state, rules)
     blocked = False
     if hold.rule != HOLD_BOX and hold.rule != HOLD_RUNNER and hold.gate_rows.shape[0] > 0:
+        if gate.learned:  # the claim source is the predictor: the caller evaluates the gate
+            return Plan(path, ghosts, memory, nom, hold, math.inf, HOLD_NONE, True, point)
         spec = GatherSpec(
             gate.tables.brake_by_kind,
             rules.entry_reaction_s,

@@ -201,7 +201,7 @@ class SffPolicy:
         rho = rho_all[:-1, 1:]
         index, creeping, hit_ids, hit_rho = sel.index, False, sel.hit_ids, sel.hit_rho
         if creep and a_nom > 0 and grid[index] <= 0.0:
-            creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2)
+            creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2, obs.lights)
             index, creeping, hit_ids, hit_rho = creep_step(st, rows, grid, rho, sel, *creep_at)
         a = float(grid[index])
         steer = self._steer(obs, plan, v, spec, a, st_obs, e, lane, s_m)
@@ -267,6 +267,7 @@ class SffPolicy:
                 obs.t_s,
                 self._rules.entry_reaction_s,
                 plan.path.lanes,
+                obs.lights,
             )
             hold_m, rule = hold_choice(plan.hold, blocked)
             if math.isfinite(hold_m):

@@ -3,7 +3,9 @@
 One object per policy and map holds what every call needs (the lane table, the SFF config,
 the procedure brake by kind, the reaction times, the learned predictor if any) and answers:
 the potential of every candidate (`candidates`), the entry gate's question (`gate_blocked`)
-and the creep rule's (`creep_clear`). The potential itself is `sffaudit.sff`'s.
+and the creep rule's (`creep_clear`), each with the others' claims from the policy's claim
+source: the safety procedure (`sffaudit.sff`'s potential) or the learned predictor
+(`PredictorClaims`, the same calibrated claims for all three).
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ class EgoPotential:
     def gate_inputs(self, st: ActorStates, t0_s: float) -> GateInputs:
         """The entry gate's inputs (`plan.GateInputs`) for states `st` at time t0_s [s]: what
         `gate_blocked` passes to the kernel, for `plan.plan_step`."""
-        return GateInputs(state_columns(st), self.tables, float(t0_s))
+        return GateInputs(state_columns(st), self.tables, float(t0_s), self.predictor is not None)
 
     def reaction(self, n: int) -> np.ndarray:
         """(n,) reaction times [s] of n rows, the ego's first."""
@@ -80,20 +82,8 @@ class EgoPotential:
         if same_as_chain(lanes.chain, lanes.n_lanes, int(st.lane[rows[0]]), ego_path):
             ego_path = None  # the default chain IS the route: same claim, cheaper call
         if self.predictor is not None:  # the others' claims from the learned predictor
-            sub = st.take(rows)
-            return self.predictor.rho_for_accels(
-                sub,
-                lanes,
-                self.config,
-                ego_row=0,
-                accels_mps2=accels,
-                brake_mps2=self.brake_by_kind[sub.kind.astype(np.int64)],
-                t0_s=t0_s,
-                reaction_s=self.reaction(sub.n),
-                ego_path=ego_path,
-                lights=lights.state,
-                light_ids=lights.ids,
-            )
+            react = self.reaction(rows.shape[0])
+            return self._learned(st, rows, accels, t0_s, ego_path, lights, self.config, react)
         return ego_rho_for_rows(
             st,
             rows,
@@ -115,15 +105,23 @@ class EgoPotential:
         t0_s: float,
         entry_reaction_s: float,
         ego_path: np.ndarray,
+        lights: Any,
     ) -> bool:
         """Whether the ego's claim with reaction time entry_reaction_s [s], holding accel_mps2,
-        overlaps the claim of any of `rows` (ego first) — the junction entry gate."""
+        overlaps the claim of any of `rows` (ego first) — the junction entry gate; the others'
+        claims from the claim source (procedure or predictor; `lights`: TrafficLights)."""
+        accels = np.array([accel_mps2])
+        if self.predictor is not None:
+            react = self.reaction(rows.shape[0])
+            react[0] = entry_reaction_s
+            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, self.config, react)
+            return bool(rho.max() > 0.0)
         rho = ego_rho_for_rows(
             st,
             rows,
             self.lanes,
             self.config,
-            accels_mps2=np.array([accel_mps2]),
+            accels_mps2=accels,
             brake_by_kind=self.brake_by_kind,
             t0_s=t0_s,
             ego_reaction_s=entry_reaction_s,
@@ -133,23 +131,51 @@ class EgoPotential:
         return bool(rho.max() > 0.0)
 
     def creep_clear(
-        self, st: ActorStates, rows: np.ndarray, accel_mps2: float, t0_s: float, ego_path
+        self, st: ActorStates, rows: np.ndarray, accel_mps2: float, t0_s: float, ego_path,
+        lights: Any,
     ) -> bool:
         """Whether the ego's claim holding accel_mps2, with the audit-size footprint margin
-        (the smaller of SffConfig's default and the policy's), overlaps nobody's of `rows`."""
+        (the smaller of SffConfig's default and the policy's), overlaps nobody's of `rows`;
+        the others' claims from the claim source (`lights`: TrafficLights)."""
         small = dataclasses.replace(
             self.config, margin_m=min(SffConfig().margin_m, self.config.margin_m)
         )
+        accels = np.array([accel_mps2])
+        if self.predictor is not None:
+            react = self.reaction(rows.shape[0])
+            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, small, react)
+            return not rho.max() > 0.0
         sub = st.take(rows)
         rho = ego_rho_for_accels(
             sub,
             self.lanes,
             small,
             ego_row=0,
-            accels_mps2=np.array([accel_mps2]),
+            accels_mps2=accels,
             brake_mps2=self.brake_by_kind[sub.kind.astype(np.int64)],
             t0_s=t0_s,
             reaction_s=self.reaction(sub.n),
             ego_path=ego_path,
         )
         return not rho.max() > 0.0
+
+    def _learned(
+        self, st: ActorStates, rows: np.ndarray, accels: np.ndarray, t0_s: float,
+        ego_path: np.ndarray | None, lights: Any, config: SffConfig, reaction_s: np.ndarray,
+    ) -> np.ndarray:
+        """rho (C, R) [m^2 s] of the ego (row rows[0]) against the predictor's claims of the
+        other `rows`, under `config` and the rows' reaction times (R,) [s]."""
+        sub = st.take(rows)
+        return self.predictor.rho_for_accels(
+            sub,
+            self.lanes,
+            config,
+            ego_row=0,
+            accels_mps2=accels,
+            brake_mps2=self.brake_by_kind[sub.kind.astype(np.int64)],
+            t0_s=t0_s,
+            reaction_s=reaction_s,
+            ego_path=ego_path,
+            lights=lights.state,
+            light_ids=lights.ids,
+        )
