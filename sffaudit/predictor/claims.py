@@ -176,8 +176,9 @@ def predictor_rho_for_accels(
     accels_mps2[c] during its reaction time (along `lanes` and `ego_path` for brake-along-lane,
     as in `ego_rho_for_accels`) and each other actor's calibrated claim within prune_radius_m
     (`sffaudit.predictor.envelope`: the likely modes' progress widened by q_mps [m/s] per
-    second, capped at the car ahead and at red stop lines, braking to a stop at the actor's
-    brake_mps2 after the horizon, along its lane), the largest over the actor's claim rows.
+    second, its low edge no further back than the actor's max-brake stop, capped at the car
+    ahead and at red stop lines, braking to a stop at the actor's brake_mps2 after the
+    horizon, along its lane), the largest over the actor's claim rows.
     0 for the ego's column and actors out of reach. brake_mps2 (N,) [m/s^2]; reaction_s (N,)
     or scalar [s]; static: the checkpoint's `StaticLayers` of `road_map`; kinds: per-kind
     table (wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,);
@@ -213,7 +214,9 @@ def predictor_rho_for_accels(
         progress, prob = predicted[0][near], predicted[1][near]
     env = EnvelopeInputs(
         np.ascontiguousarray(progress, dtype=np.float64), np.ascontiguousarray(prob, np.float64),
-        np.ascontiguousarray(states.length[near], dtype=np.float64), float(q_mps), dt_lab,
+        np.ascontiguousarray(states.length[near], dtype=np.float64),
+        np.ascontiguousarray(kinds.brake_for(states.kind[near]), dtype=np.float64), float(q_mps),
+        dt_lab,
         road_map.stop_lane.astype(np.int64), road_map.stop_s.astype(np.float64),
         stop_light_states(road_map, lights, light_ids),
     )

@@ -6,7 +6,9 @@ the actual future with a calibrated probability, conditioned on what constrains 
 1. progress envelope: each mode's path length along its rollout, (B, M, H); over the modes
    with probability >= `p_min` (the most likely one always) the lowest and highest progress,
    widened by `q_mps * t` (t the time after now [s]; `q_mps` [m/s], the conformal quantile
-   of the progress error measured on recordings, `calibrate_q`), kept non-decreasing;
+   of the progress error measured on recordings, `calibrate_q`), kept non-decreasing; the
+   policy's claim also keeps the low edge at or ahead of the actor's own max-brake stop
+   (`brake_floor`: no actor stops sooner, so space behind it is not claimed);
 2. the car ahead: an actor cannot pass the rear of the actor ahead of it in its lane
    (`leader_caps`: ahead, within `LEADER_LAT_M` laterally, heading within `LEADER_YAW_RAD`);
    the leader's own widened envelope bounds where that rear can be, so a car braking in a
@@ -78,6 +80,27 @@ def envelope(progress: np.ndarray, prob: np.ndarray, q_mps: float, dt_s: float,
             run_lo = max(run_lo, max(bottom - q_mps * t, 0.0))
             lo[i, k], hi[i, k] = run_lo, run_hi
     return lo, hi
+
+
+@njit(cache=True)
+def brake_floor(lo: np.ndarray, hi: np.ndarray, speed0_mps: np.ndarray,
+                max_brake_mps2: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (B, H) [m] with the low edge never behind the actor's own max-brake stop: an
+    actor at speed0_mps (B,) [m/s] braking its hardest, max_brake_mps2 (B,) [m/s^2], still
+    covers min(v t - b t^2 / 2, v^2 / 2b) by t = (i + 1) dt_s, so a claim reaching back
+    further claims space the actor cannot be in (module doc, step 1); hi is kept >= lo."""
+    b, h = lo.shape
+    lo_f = np.empty((b, h))
+    hi_f = np.empty((b, h))
+    for i in range(b):
+        v = max(speed0_mps[i], 0.0)
+        br = max(max_brake_mps2[i], 1e-3)
+        t_stop = v / br
+        for k in range(h):
+            t = min((k + 1.0) * dt_s, t_stop)
+            lo_f[i, k] = max(lo[i, k], v * t - 0.5 * br * t * t)
+            hi_f[i, k] = max(hi[i, k], lo_f[i, k])
+    return lo_f, hi_f
 
 
 @njit(cache=True)

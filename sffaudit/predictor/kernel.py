@@ -19,7 +19,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from sffaudit.predictor.envelope import edge_profiles, envelope, leader_caps, light_caps
+from sffaudit.predictor.envelope import (
+    brake_floor,
+    edge_profiles,
+    envelope,
+    leader_caps,
+    light_caps,
+)
 from sffaudit.sff.kernels.claims import (
     N_COLS,
     RHL,
@@ -45,13 +51,15 @@ from sffaudit.sff.kernels.pairs import EPS_T
 class EnvelopeInputs(NamedTuple):
     """What the calibrated claims of K actors need besides their rows: progress (K, M, H) [m]
     of the predicted modes at t = (i + 1) label_dt_s, prob (K, M) the modes' probabilities,
-    length_m (K,) [m] the actors' box lengths, q_mps [m/s] the calibrated widening,
+    length_m (K,) [m] the actors' box lengths, max_brake_mps2 (K,) [m/s^2] their hardest
+    brake (the low edge's floor, `brake_floor`), q_mps [m/s] the calibrated widening,
     label_dt_s [s]; stop_lane, stop_s_m (S,) the map's stop lines and stop_light (S,) the
     LightState of their signals now."""
 
     progress: np.ndarray
     prob: np.ndarray
     length_m: np.ndarray
+    max_brake_mps2: np.ndarray
     q_mps: float
     label_dt_s: float
     stop_lane: np.ndarray
@@ -78,6 +86,7 @@ def _claim_profiles(ri: RowInputs, fr: RowFrames, env: EnvelopeInputs, taus: np.
     elapsed times taus (T,) [s] (negative ones read as now)."""
     k = ri.x.shape[0] - 1
     lo, hi = envelope(env.progress, env.prob, env.q_mps, env.label_dt_s)
+    lo, hi = brake_floor(lo, hi, ri.v[:k], env.max_brake_mps2, env.label_dt_s)
     cap = leader_caps(ri.x[:k], ri.y[:k], ri.yaw[:k], env.length_m, hi, np.ones(k, np.bool_))
     own_lane = np.where(ri.along[:k], ri.lane[:k], -1)
     stop = light_caps(own_lane, fr.s0[:k], ri.v[:k], env.length_m, ri.brake[:k], env.stop_lane,

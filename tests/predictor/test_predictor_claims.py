@@ -142,6 +142,10 @@ def _envelope_rows(mc, model, states, near, cfg, t0, q, brake):
     accel, prob = infer(model, crops, feats)
     dt_lab = model.config.label_dt_s
     lo, hi = envelope(mode_progress(accel, states.speed[near], dt_lab), prob, q, dt_lab)
+    # the low edge never behind the max-brake stop (6 m/s^2, the default kind table's)
+    t = np.minimum((np.arange(lo.shape[1]) + 1.0)[None] * dt_lab, states.speed[near, None] / 6.0)
+    lo = np.maximum(lo, states.speed[near, None] * t - 3.0 * t**2)
+    hi = np.maximum(hi, lo)
     cap = leader_caps(states.x[near], states.y[near], states.yaw[near], states.length[near],
                       hi, np.ones(near.shape[0], bool))
     tau = np.maximum(c.t_s - t0, 0.0)

@@ -5,6 +5,7 @@ import numpy as np
 
 from sffaudit.log.types import LightState
 from sffaudit.predictor.envelope import (
+    brake_floor,
     calibrate_q,
     coverage,
     edge_profiles,
@@ -97,3 +98,13 @@ def test_shift_progress_rebases_a_profile():
     # past the horizon: continued at the last interval's mean speed
     v_end = (prog[0, 0, -1] - prog[0, 0, -2]) / DT
     np.testing.assert_allclose(got[0, 0, -1] - got[0, 0, -3], 2 * DT * v_end)
+
+
+def test_low_edge_never_behind_the_max_brake_stop():
+    lo = np.zeros((2, H))  # a mode that stops at once: impossible at 10 m/s
+    hi = np.stack([12.0 * T, np.zeros(H)])
+    lo_f, hi_f = brake_floor(lo, hi, np.array([10.0, 0.0]), np.array([5.0, 5.0]), DT)
+    t = np.minimum(T, 2.0)  # 10 m/s at 5 m/s^2 stops after 2 s, 10 m on
+    np.testing.assert_allclose(lo_f[0], 10.0 * t - 2.5 * t**2)
+    assert lo_f[0, -1] == 10.0 and np.all(hi_f[0] >= lo_f[0])
+    np.testing.assert_array_equal(lo_f[1], 0.0)  # a standing actor keeps its own spot
