@@ -66,11 +66,14 @@ class RecordSummary:
         )
 
 
-def scenario_config(aggression: str = "no", n_npcs: int = 50, dt_s: float = 0.05) -> Any:
-    """The simulator's ScenarioConfig for an aggression level name."""
-    from simulator.config import AggressionLevel, ScenarioConfig
+def scenario_config(
+    aggression: str = "no", n_npcs: int = 50, dt_s: float = 0.05, town: str | None = None
+) -> Any:
+    """The simulator's ScenarioConfig for an aggression level name in the town preset `town`
+    (`simulator.presets`; None: the default preset). `ConfigError` for an unknown name."""
+    from simulator.presets import DEFAULT_PRESET, scenario
 
-    return ScenarioConfig(aggression=AggressionLevel.named(aggression), n_npcs=n_npcs, dt_s=dt_s)
+    return scenario(town or DEFAULT_PRESET, aggression, n_npcs=n_npcs, dt_s=dt_s)
 
 
 def record_run(
@@ -81,6 +84,7 @@ def record_run(
     seed: int = 0,
     steps: int = 5000,
     n_npcs: int = 50,
+    town: str | None = None,
     viz: bool = False,
     force: bool = False,
     policy_params: Mapping[str, Any] | None = None,
@@ -92,7 +96,8 @@ def record_run(
 
     Step k's row holds the state at t = k * dt and the ego decision taken on it; events of the
     transition k -> k+1 are logged at step k+1. Raises `OutputExistsError` if the file exists and
-    not `force`, `ConfigError` for an unknown policy or aggression level. `notice`, when given, is
+    not `force`, `ConfigError` for an unknown policy, aggression level or town preset (`town`:
+    a name of `simulator.presets.PRESETS`, None for the default). `notice`, when given, is
     called with `COMPILE_NOTICE` once the arguments are checked, before the world is built: the
     caller passes it on a first run (numba's cache empty, `sffaudit.progress.kernels_cold`).
     `start_time_ns` [ns since the epoch] is the MCAP log time of t = 0 (`recording_origin_ns`:
@@ -113,7 +118,7 @@ def record_run(
         raise OutputExistsError(f"{out_path} exists; pass --force to overwrite it.")
     params = dict(policy_params or {})
     ego_policy = make_policy(policy, **params)
-    config = scenario_config(aggression, n_npcs=n_npcs)
+    config = scenario_config(aggression, n_npcs=n_npcs, town=town)
     if notice is not None:
         notice(COMPILE_NOTICE)
     world = World(config)

@@ -116,14 +116,35 @@ class TownConfig:
             raise ConfigError("TownConfig.block_m must be at least 4 x junction_half_m.")
 
 
+LIGHT_PHASINGS: tuple[str, ...] = ("axis", "approach")
+
+
 @dataclass(frozen=True)
 class LightConfig:
-    """Signal timing [s]; each crossroad's green durations and offset are drawn from the seed."""
+    """Signal timing [s]; each crossroad's green durations and offset are drawn from the seed.
+
+    `phasing` says who is green together at a crossroad: "axis", the two opposite approaches
+    of an axis (N-S green, then E-W green: two greens per cycle, each approach red about half
+    of it); "approach", one approach at a time in turn (E, N, W, S: four greens per cycle, each
+    approach red about three quarters of it), as CARLA cycles the lights of a junction group.
+    Every green is drawn in [green_min_s, green_max_s] and followed by yellow_s, then all_red_s
+    with every approach of the crossroad red."""
 
     green_min_s: float = 12.0
     green_max_s: float = 22.0
     yellow_s: float = 3.0
     all_red_s: float = 2.0
+    phasing: str = "axis"
+
+    def __post_init__(self) -> None:
+        if self.phasing not in LIGHT_PHASINGS:
+            raise ConfigError(
+                f"LightConfig.phasing {self.phasing!r}: use one of {', '.join(LIGHT_PHASINGS)}."
+            )
+        if not 0.0 < self.green_min_s <= self.green_max_s:
+            raise ConfigError("LightConfig: need 0 < green_min_s <= green_max_s.")
+        if self.yellow_s < 0.0 or self.all_red_s < 0.0:
+            raise ConfigError("LightConfig: yellow_s and all_red_s must not be negative.")
 
 
 @dataclass(frozen=True)
@@ -149,7 +170,16 @@ class DriverParams:
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """Everything a run depends on besides the seed."""
+    """Everything a run depends on besides the seed.
+
+    The field defaults are the `classic` town; `simulator.presets` names the scenarios a run
+    can choose (`preset` records which one built this configuration, "custom" for one built
+    by hand). Spawn placement: every vehicle is put on a road lane, drawn in proportion to lane
+    length, at least `spawn_clearance_m` [m] (`respawn_clearance_m` for a replacement after a
+    collision) from every other vehicle; an NPC is drawn instead, with probability
+    `spawn_near_ego_share`, with a lane weight of length x exp(-distance of the lane's middle
+    from the ego / `spawn_near_ego_m` [m]): the traffic the ego will meet, as a town spawns its
+    cars where they are seen."""
 
     n_npcs: int = 50
     dt_s: float = 0.05
@@ -162,8 +192,15 @@ class ScenarioConfig:
     respawn_after_s: float = 3.0
     spawn_clearance_m: float = 14.0
     respawn_clearance_m: float = 35.0
+    spawn_near_ego_share: float = 0.0
+    spawn_near_ego_m: float = 80.0
+    preset: str = "custom"
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.spawn_near_ego_share <= 1.0:
+            raise ConfigError("ScenarioConfig.spawn_near_ego_share must lie between 0 and 1.")
+        if self.spawn_near_ego_m <= 0.0:
+            raise ConfigError("ScenarioConfig.spawn_near_ego_m must be positive.")
         if isinstance(self.aggression, str):
             object.__setattr__(self, "aggression", AggressionLevel.named(self.aggression))
         if not 0 <= self.n_npcs <= 200:

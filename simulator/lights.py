@@ -1,7 +1,9 @@
-"""Signal phases per crossroad: N-S green / yellow / all-red / E-W green / yellow / all-red.
+"""Signal phases per crossroad, by `LightConfig.phasing`: "axis", N-S green / yellow / all-red
+/ E-W green / yellow / all-red; "approach", each arm in turn (E, N, W, S) green / yellow /
+all-red while the other three are red.
 
-Each crossroad draws its two green durations and its cycle offset from the scenario seed;
-`LightTiming` holds the result and is passed to the kernels as is (a named tuple).
+Each crossroad draws its green durations (two or four) and its cycle offset from the scenario
+seed; `LightTiming` holds the result and is passed to the kernels as is (a named tuple).
 """
 
 from __future__ import annotations
@@ -29,15 +31,24 @@ class LightTiming(NamedTuple):
 
     @classmethod
     def draw(cls, rm: RoadMap, cfg: LightConfig, rng: np.random.Generator) -> LightTiming:
-        """Each crossroad's two green durations [s] and cycle offset drawn from `rng`."""
+        """Each crossroad's green durations [s] (two for "axis" phasing, four for "approach")
+        and cycle offset drawn from `rng`. A phase's slot is its green, yellow and all-red; a
+        group's green starts after the slots of the phases before its own."""
         n_j = int(rm.junction_center.shape[0])
-        green = rng.uniform(cfg.green_min_s, cfg.green_max_s, size=(n_j, 2))
-        cycle = green.sum(axis=1) + 2 * (cfg.yellow_s + cfg.all_red_s)
+        n_groups = rm.signal_junction.size
+        if cfg.phasing == "approach":
+            n_phase = 4
+            phase = np.arange(n_groups) % 4  # group 4 * junction + arm: arm's own phase
+        else:
+            n_phase = 2
+            phase = np.asarray(rm.extra.get("signal_axis", np.zeros(n_groups)), int)
+        green = rng.uniform(cfg.green_min_s, cfg.green_max_s, size=(n_j, n_phase))
+        slot = green + cfg.yellow_s + cfg.all_red_s
+        cycle = slot.sum(axis=1)
         offset = rng.uniform(0.0, 1.0, size=n_j) * cycle
-        axis = np.asarray(rm.extra.get("signal_axis", np.zeros(rm.signal_junction.size)), int)
+        before = np.cumsum(slot, axis=1) - slot  # (n_j, n_phase) start of each phase's green
         j = rm.signal_junction
-        start = np.where(axis == 0, 0.0, green[j, 0] + cfg.yellow_s + cfg.all_red_s)
-        return cls(start, green[j, axis], cycle[j], offset[j], float(cfg.yellow_s))
+        return cls(before[j, phase], green[j, phase], cycle[j], offset[j], float(cfg.yellow_s))
 
     def states(self, t_s: float) -> np.ndarray:
         """(G,) int8 LightState of every group at time t_s."""

@@ -76,6 +76,10 @@ class World:
         self.road_map, self.geometry = town_of(self.config.town)
         self._params = drive_params(self.config.driver, self.config.aggression, self.config.dt_s)
         self._road_lanes = np.flatnonzero(self.road_map.junction < 0)
+        mid_x, mid_y, _ = self.geometry.pose(
+            self._road_lanes, 0.5 * self.geometry.length[self._road_lanes]
+        )
+        self._road_mid_xy = (mid_x, mid_y)
         self._specs = self.config.vehicle_specs()
         self._n = 1 + self.config.n_npcs
         self._light_ids = np.arange(self.road_map.signal_junction.size, dtype=np.int32)
@@ -162,12 +166,32 @@ class World:
         self.max_brake[row], self.max_steer[row] = bp.max_brake_mps2, bp.max_steer_rad
         self.speed_factor[row] = bp.speed_factor
 
+    def _lane_weights(self, row: int) -> np.ndarray:
+        """(R,) spawn probabilities of the road lanes for `row`: in proportion to length, or
+        for an NPC, with probability `spawn_near_ego_share`, to length x exp(-distance of the
+        lane's middle from the ego / spawn_near_ego_m) (`ScenarioConfig`). No draw is made
+        when the share is 0, so such a scenario's random streams are those of a town without
+        this rule."""
+        cfg = self.config
+        w = self.geometry.length[self._road_lanes]
+        near = row != EGO_ROW and cfg.spawn_near_ego_share > 0.0
+        if near and self._rng_spawn.random() < cfg.spawn_near_ego_share:
+            mid_x, mid_y = self._road_mid_xy
+            d = np.hypot(mid_x - self.x[EGO_ROW], mid_y - self.y[EGO_ROW])
+            w = w * np.exp(-d / cfg.spawn_near_ego_m)
+        return w / w.sum()
+
     def _place(self, row: int, others: np.ndarray, clearance_m: float, initial: bool) -> bool:
-        """Put `row` on a free road-lane spot at least `clearance_m` from `others`."""
+        """Put `row` on a free road-lane spot at least `clearance_m` from `others`, its lane
+        drawn with `_lane_weights` (after 10 tries without a free spot, by length alone: the
+        ego's neighbourhood may be full)."""
         g, rng = self.geometry, self._rng_spawn
+        p_lane = self._lane_weights(row)
         lens = g.length[self._road_lanes]
-        for _ in range(20):
-            lanes = rng.choice(self._road_lanes, size=32, p=lens / lens.sum())
+        for attempt in range(20):
+            if attempt == 10:
+                p_lane = lens / lens.sum()
+            lanes = rng.choice(self._road_lanes, size=32, p=p_lane)
             s = rng.uniform(0.0, 1.0, size=32)
             s = 8.0 + s * np.maximum(g.length[lanes] - 30.0, 1.0)
             x, y, h = g.pose(lanes, s)

@@ -24,6 +24,7 @@ from sffaudit.cli.app import (
     ClaimedSets,
     Level,
     Policy,
+    Town,
     app,
     compile_notice,
     first_run,
@@ -47,6 +48,10 @@ def record(
     seed: Annotated[int, typer.Option(min=0, help="World seed.")] = 0,
     steps: Annotated[int, typer.Option(min=1, help="Steps of 0.05 s.")] = 5000,
     npcs: Annotated[int, typer.Option(min=0, help="Number of NPC vehicles.")] = 50,
+    town: Annotated[
+        Town,
+        typer.Option(help="Town preset: calibrated (the paper's danger) or classic (earlier)."),
+    ] = "calibrated",
     viz: Annotated[
         bool,
         typer.Option(help="Also write the Foxglove channels (boxes, labels, claimed sets, rho)."),
@@ -69,7 +74,7 @@ def record(
         params["claimed_sets"] = claimed_sets
         params["predictor_path"] = str(predictor or shipped_predictor())
     _record_with_progress(
-        out, policy, aggression, seed, steps, n_npcs=npcs, viz=viz, force=force,
+        out, policy, aggression, seed, steps, n_npcs=npcs, town=town, viz=viz, force=force,
         policy_params=params,
     )
 

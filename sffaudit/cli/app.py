@@ -21,7 +21,7 @@ _FIRST_RUN = {"cold": kernels_cold(), "told": False}
 
 from sffaudit.errors import SffauditError  # noqa: E402
 from sffaudit.log.info import rounded  # noqa: E402
-from sffaudit.log.names import LEVELS, POLICIES  # noqa: E402
+from sffaudit.log.names import LEVELS, POLICIES, TOWNS  # noqa: E402
 
 app = typer.Typer(
     add_completion=False,
@@ -37,6 +37,7 @@ app.add_typer(import_app, name="import")
 # Choices shown in --help and checked by the parser; the names come from the registry.
 Policy = Literal[POLICIES]  # type: ignore[valid-type]
 Level = Literal[LEVELS]  # type: ignore[valid-type]
+Town = Literal[TOWNS]  # type: ignore[valid-type]
 ClaimedSets = Literal["procedure", "predictor"]
 Format = Literal["text", "json"]
 Backend = Literal["local", "ray"]

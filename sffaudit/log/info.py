@@ -20,13 +20,15 @@ from sffaudit.log.writer import RUN_END_METADATA, RUN_METADATA, STATE_TOPIC
 
 def scenario_name(source: str, scenario: Mapping[str, Any]) -> str:
     """A short name of the scenario a log records: its "name" when it has one, else a
-    description (our town with N NPCs, or the SUMO files a drive came from)."""
+    description (our town with its preset and N NPCs, or the SUMO files a drive came from; a
+    town log without a preset predates presets and was made in the `classic` town)."""
     if scenario.get("name"):
         return str(scenario["name"])
     if source == "sumo" or "fcd" in scenario:
         return f"SUMO drive {scenario.get('fcd', '?')} on {scenario.get('net', '?')}"
     if "town" in scenario:
-        return f"sffaudit town, {scenario.get('n_npcs', '?')} NPCs"
+        preset = scenario.get("preset") or "classic"
+        return f"sffaudit town ({preset}), {scenario.get('n_npcs', '?')} NPCs"
     return source or "unknown"
 
 

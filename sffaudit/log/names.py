@@ -19,6 +19,10 @@ index in this tuple is the integer the logs and the predictor's dataset use."""
 LEVEL_TITLES: tuple[str, ...] = tuple(level.capitalize() for level in LEVELS)
 """The levels as the paper writes them ("No", "Low", "Intermediate", "High"), same order."""
 
+TOWNS: tuple[str, ...] = ("calibrated", "classic")
+"""Town presets of the bundled simulator (`simulator.presets`), the default first: `calibrated`,
+the town whose danger matches the seed paper's; `classic`, the town of the earlier tables."""
+
 HARD_BRAKE_MPS2: float = 4.05
 """[m/s^2] A hard brake: longitudinal acceleration below minus this (the audit's moments, the
 `hard_brakes` metric, the `sudden_braking_ahead` trigger)."""
@@ -27,4 +31,4 @@ MOVING_MPS: float = 0.2
 """[m/s] An actor is moving above this speed and stopped at or below it (the SFF policy's creep
 rule, the predictor's stopped mode)."""
 
-__all__ = ["HARD_BRAKE_MPS2", "LEVELS", "LEVEL_TITLES", "MOVING_MPS", "POLICIES"]
+__all__ = ["HARD_BRAKE_MPS2", "LEVELS", "LEVEL_TITLES", "MOVING_MPS", "POLICIES", "TOWNS"]

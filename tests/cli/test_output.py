@@ -44,7 +44,7 @@ def test_info_is_a_table_for_people(small_recording: Path) -> None:
     text = r.stdout
     for expected in (
         "scenario",
-        "sffaudit town, 50 NPCs",
+        "sffaudit town (calibrated), 50 NPCs",
         "aggression",
         "low",
         "autopilot",
@@ -61,7 +61,7 @@ def test_info_format_json_is_clean_json(small_recording: Path) -> None:
     r = run("info", "--format", "json", str(small_recording))
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
-    assert info["scenario"] == "sffaudit town, 50 NPCs"
+    assert info["scenario"] == "sffaudit town (calibrated), 50 NPCs"
     assert info["steps"] == 120 and info["duration_s"] == pytest.approx(5.95)
     assert info["policy"] == "autopilot" and info["complete"] is True
     assert not FLOAT_NOISE.search(r.stdout), r.stdout
