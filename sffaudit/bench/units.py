@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from sffaudit.errors import ConfigError
+from sffaudit.log.names import TOWNS
 
 SEED_BASE = 1000
 """Evaluation seeds: iteration i runs world seed SEED_BASE + i (tuning seeds stay below)."""
@@ -27,7 +28,8 @@ SEED_BASE = 1000
 class WorkUnit:
     """One run of the grid. `policy` may be "sff-predictor" (sff with learned claimed sets);
     `predictor_sha256` is the SHA-256 of its checkpoint file (None without one) and
-    `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made."""
+    `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made;
+    `town` the town preset (`simulator.presets`); iteration i runs world seed seed_base + i."""
 
     policy: str
     level: str
@@ -37,6 +39,8 @@ class WorkUnit:
     predictor: str | None = None
     predictor_sha256: str | None = None
     code_version: str = ""
+    town: str = TOWNS[0]
+    seed_base: int = SEED_BASE
 
     @property
     def key(self) -> dict[str, Any]:
@@ -46,13 +50,14 @@ class WorkUnit:
             "level": self.level,
             "seed": self.seed,
             "steps": self.steps,
+            "town": self.town,
             "code_version": self.code_version,
             "predictor_sha256": self.predictor_sha256 if self.policy == "sff-predictor" else None,
         }
 
     @property
     def seed(self) -> int:
-        return SEED_BASE + self.iteration
+        return self.seed_base + self.iteration
 
     @property
     def stem(self) -> str:
@@ -97,6 +102,7 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
         aggression=unit.level,
         seed=unit.seed,
         steps=unit.steps,
+        town=unit.town,
         force=True,
         policy_params=params,
     )

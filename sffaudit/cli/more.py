@@ -24,7 +24,7 @@ from sffaudit.cli.app import (
     require_extra,
 )
 from sffaudit.errors import SffauditError
-from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.log.names import LEVELS, POLICIES, TOWNS
 from sffaudit.progress import progress_bar, stage
 
 
@@ -54,6 +54,47 @@ def bench_speed(
         )
     text = run_speed_bench(steps=steps, out_path=out, echo=typer.echo)
     typer.echo(text)
+
+
+@bench_app.command("calibrate")
+def bench_calibrate(
+    iterations: Annotated[int, typer.Option(min=1, help="Seeds per town and level.")] = 50,
+    steps: Annotated[int, typer.Option(min=1, help="Step cap per run.")] = 5000,
+    seed_base: Annotated[
+        int, typer.Option(min=0, help="Iteration i runs world seed SEED_BASE + i.")
+    ] = 1000,
+    towns: Annotated[str, typer.Option(help="Comma-separated town presets.")] = ",".join(TOWNS),
+    levels: Annotated[str, typer.Option(help="Comma-separated aggression levels.")] = ",".join(
+        LEVELS
+    ),
+    workers: Annotated[int, typer.Option(min=0, help="Local processes (0 = all cores).")] = 0,
+    evaluation: Annotated[
+        bool, typer.Option(help="Allow seeds of the evaluation range (>= 50000).")
+    ] = False,
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path(
+        "reports/bench"
+    ),
+) -> None:
+    """How dangerous each town is: the blind `none` ego's accident-free steps against the
+    paper's, with the NPCs' collisions, red-light runs and blind lane changes per hour."""
+    from sffaudit.bench.calibrate import run_calibration
+
+    result = run_calibration(
+        iterations=iterations,
+        steps=steps,
+        seed_base=seed_base,
+        towns=[t.strip() for t in towns.split(",") if t.strip()],
+        levels=[lv.strip() for lv in levels.split(",") if lv.strip()],
+        workers=workers,
+        out_dir=out,
+        allow_evaluation_seeds=evaluation,
+        command=(
+            f"sffaudit bench calibrate --iterations {iterations} --steps {steps} "
+            f"--seed-base {seed_base} --towns {towns} --levels {levels}"
+            + (" --evaluation" if evaluation else "")
+        ),
+    )
+    typer.echo(result)
 
 
 @bench_app.command("table")
