@@ -20,7 +20,7 @@ import pandas as pd
 from sffaudit import atomic
 from sffaudit.bench.units import WorkUnit, run_unit
 from sffaudit.errors import ConfigError, InputFileError
-from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.log.names import LEVELS, POLICIES, TOWNS
 from sffaudit.provenance import git_commit
 
 
@@ -47,11 +47,13 @@ def make_units(
     runs_dir: Path,
     predictor: str | None = None,
     predictor_iterations: int | None = None,
+    town: str = TOWNS[0],
 ) -> list[WorkUnit]:
     """The grid, validated. Ordered iteration-major so partial results cover every cell.
     The `sff-predictor` row runs only the first `predictor_iterations` iterations when given
-    (its policy costs ~30x more per step). Raises `ConfigError` for an empty or unknown policy
-    or level list, `InputFileError` for an unreadable predictor checkpoint: before any work."""
+    (its policy costs ~30x more per step); every run is in the town preset `town`. Raises
+    `ConfigError` for an empty or unknown policy or level list or an unknown town,
+    `InputFileError` for an unreadable predictor checkpoint: before any work."""
     if not policies or not levels:
         raise ConfigError("--policies and --levels must each name at least one entry.")
     known = set(POLICIES) | {"sff-predictor"}
@@ -63,13 +65,15 @@ def make_units(
         raise ConfigError(f"unknown aggression levels {bad}; choose from {list(LEVELS)}.")
     if iterations <= 0 or steps <= 0:
         raise ConfigError("--iterations and --steps must be positive.")
+    if town not in TOWNS:
+        raise ConfigError(f"unknown town {town!r}; choose from {', '.join(TOWNS)}.")
     if "sff-predictor" in policies and not predictor:
         raise ConfigError("the sff-predictor row needs --predictor PATH.")
     sha = checkpoint_sha256(predictor) if predictor else None
     code = git_commit()
     n_pred = iterations if predictor_iterations is None else min(predictor_iterations, iterations)
     return [
-        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code)
+        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code, town=town)
         for i in range(iterations)
         for lv in levels
         for p in policies
@@ -112,6 +116,7 @@ def run_table(
     out_dir: Path = Path("reports/bench"),
     predictor: str | None = None,
     predictor_iterations: int | None = None,
+    town: str = TOWNS[0],
 ) -> str:
     """The whole benchmark; writes the table files into `out_dir` and returns a one-line summary."""
     from sffaudit.progress import progress_bar
@@ -122,7 +127,8 @@ def run_table(
         policies.append("sff-predictor")
     out_dir = Path(out_dir)
     units = make_units(
-        iterations, steps, policies, list(levels), out_dir / "runs", predictor, predictor_iterations
+        iterations, steps, policies, list(levels), out_dir / "runs", predictor,
+        predictor_iterations, town,
     )
     t0 = time.perf_counter()
     with progress_bar(len(units), "bench table") as advance:
@@ -139,6 +145,7 @@ def run_table(
         "steps": steps,
         "policies": policies,
         "levels": list(levels),
+        "town": town,
         "backend": backend,
         "workers": workers,
         "wall_s": wall_s,

@@ -14,6 +14,7 @@ from sffaudit.cli.app import (
     FORMAT_HELP,
     Backend,
     Format,
+    Town,
     app,
     bench_app,
     echo_json,
@@ -120,6 +121,9 @@ def bench_table(
         int | None,
         typer.Option(min=1, help="Iterations of the sff-predictor row (default: all)."),
     ] = None,
+    town: Annotated[
+        Town, typer.Option(help="Town preset of every run (calibrated or classic).")
+    ] = "calibrated",
 ) -> None:
     """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
     from sffaudit.bench.table import run_table
@@ -139,6 +143,7 @@ def bench_table(
         out_dir=out,
         predictor=str(predictor) if predictor else None,
         predictor_iterations=predictor_iterations,
+        town=town,
     )
     typer.echo(result)
 
