@@ -14,6 +14,7 @@ from sffaudit.cli.app import (
     FORMAT_HELP,
     Backend,
     Format,
+    Town,
     app,
     bench_app,
     echo_json,
@@ -24,7 +25,7 @@ from sffaudit.cli.app import (
     require_extra,
 )
 from sffaudit.errors import SffauditError
-from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.log.names import LEVELS, POLICIES, TOWNS
 from sffaudit.progress import progress_bar, stage
 
 
@@ -56,6 +57,47 @@ def bench_speed(
     typer.echo(text)
 
 
+@bench_app.command("calibrate")
+def bench_calibrate(
+    iterations: Annotated[int, typer.Option(min=1, help="Seeds per town and level.")] = 50,
+    steps: Annotated[int, typer.Option(min=1, help="Step cap per run.")] = 5000,
+    seed_base: Annotated[
+        int, typer.Option(min=0, help="Iteration i runs world seed SEED_BASE + i.")
+    ] = 1000,
+    towns: Annotated[str, typer.Option(help="Comma-separated town presets.")] = ",".join(TOWNS),
+    levels: Annotated[str, typer.Option(help="Comma-separated aggression levels.")] = ",".join(
+        LEVELS
+    ),
+    workers: Annotated[int, typer.Option(min=0, help="Local processes (0 = all cores).")] = 0,
+    evaluation: Annotated[
+        bool, typer.Option(help="Allow seeds of the evaluation range (>= 50000).")
+    ] = False,
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path(
+        "reports/bench"
+    ),
+) -> None:
+    """How dangerous each town is: the blind `none` ego's accident-free steps against the
+    paper's, with the NPCs' collisions, red-light runs and blind lane changes per hour."""
+    from sffaudit.bench.calibrate import run_calibration
+
+    result = run_calibration(
+        iterations=iterations,
+        steps=steps,
+        seed_base=seed_base,
+        towns=[t.strip() for t in towns.split(",") if t.strip()],
+        levels=[lv.strip() for lv in levels.split(",") if lv.strip()],
+        workers=workers,
+        out_dir=out,
+        allow_evaluation_seeds=evaluation,
+        command=(
+            f"sffaudit bench calibrate --iterations {iterations} --steps {steps} "
+            f"--seed-base {seed_base} --towns {towns} --levels {levels}"
+            + (" --evaluation" if evaluation else "")
+        ),
+    )
+    typer.echo(result)
+
+
 @bench_app.command("table")
 def bench_table(
     iterations: Annotated[int, typer.Option(min=1, help="Iterations (seeds) per cell.")] = 50,
@@ -79,6 +121,9 @@ def bench_table(
         int | None,
         typer.Option(min=1, help="Iterations of the sff-predictor row (default: all)."),
     ] = None,
+    town: Annotated[
+        Town, typer.Option(help="Town preset of every run (calibrated or classic).")
+    ] = "calibrated",
 ) -> None:
     """Reproduce the paper's table: policies x aggression x iterations, recorded and audited."""
     from sffaudit.bench.table import run_table
@@ -98,6 +143,7 @@ def bench_table(
         out_dir=out,
         predictor=str(predictor) if predictor else None,
         predictor_iterations=predictor_iterations,
+        town=town,
     )
     typer.echo(result)
 
