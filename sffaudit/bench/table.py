@@ -21,7 +21,7 @@ import pandas as pd
 from sffaudit import atomic
 from sffaudit.bench.units import SEED_BASE, WorkUnit, run_unit
 from sffaudit.errors import ConfigError, InputFileError
-from sffaudit.log.names import LEVELS, POLICIES
+from sffaudit.log.names import LEVELS, POLICIES, TOWNS
 from sffaudit.provenance import git_commit
 
 
@@ -50,13 +50,14 @@ def make_units(
     predictor_iterations: int | None = None,
     seed_base: int = SEED_BASE,
     session: str = "",
+    town: str = TOWNS[0],
 ) -> list[WorkUnit]:
     """The grid, validated. Ordered iteration-major so partial results cover every cell.
     Iteration i runs world seed `seed_base + i`; `session` stamps the units of one call.
     The `sff-predictor` row runs only the first `predictor_iterations` iterations when given
-    (its policy costs ~30x more per step). Raises `ConfigError` for an empty or unknown policy
-    or level list or a negative seed base, `InputFileError` for an unreadable predictor
-    checkpoint: before any work."""
+    (its policy costs ~30x more per step); every run is in the town preset `town`. Raises
+    `ConfigError` for an empty or unknown policy or level list, a negative seed base or an
+    unknown town, `InputFileError` for an unreadable predictor checkpoint: before any work."""
     if not policies or not levels:
         raise ConfigError("--policies and --levels must each name at least one entry.")
     known = set(POLICIES) | {"sff-predictor"}
@@ -70,13 +71,15 @@ def make_units(
         raise ConfigError("--iterations and --steps must be positive.")
     if seed_base < 0:
         raise ConfigError(f"--seed-base must be >= 0, got {seed_base}.")
+    if town not in TOWNS:
+        raise ConfigError(f"unknown town {town!r}; choose from {', '.join(TOWNS)}.")
     if "sff-predictor" in policies and not predictor:
         raise ConfigError("the sff-predictor row needs --predictor PATH.")
     sha = checkpoint_sha256(predictor) if predictor else None
     code = git_commit()
     n_pred = iterations if predictor_iterations is None else min(predictor_iterations, iterations)
     return [
-        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code, seed_base, session)
+        WorkUnit(p, lv, i, steps, str(runs_dir), predictor, sha, code, seed_base, session, town)
         for i in range(iterations)
         for lv in levels
         for p in policies
@@ -121,6 +124,7 @@ def run_table(
     predictor_iterations: int | None = None,
     seed_base: int = SEED_BASE,
     readme: Path | None = None,
+    town: str = TOWNS[0],
 ) -> str:
     """The whole benchmark: runs the grid (world seeds `seed_base + i`), writes runs.parquet and
     every published file into `out_dir` (`sffaudit.bench.publish`; with `readme`, its results
@@ -148,6 +152,7 @@ def run_table(
         predictor_iterations,
         seed_base,
         session,
+        town,
     )
     t0 = time.perf_counter()
     with progress_bar(len(units), "bench table") as advance:

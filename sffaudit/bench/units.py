@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from sffaudit.errors import ConfigError
+from sffaudit.log.names import TOWNS
 
 SEED_BASE = 1000
 """The default seed base (development): iteration i runs world seed seed_base + i."""
@@ -40,7 +41,8 @@ class WorkUnit:
     `predictor_sha256` is the SHA-256 of its checkpoint file (None without one) and
     `code_version` the code's version (`sffaudit.provenance.git_commit`) when the grid was made;
     `seed_base` the world seed of iteration 0; `session` when the grid's `bench table` call
-    started (UTC ISO 8601; provenance, not part of the key)."""
+    started (UTC ISO 8601; provenance, not part of the key); `town` the town preset
+    (`simulator.presets`)."""
 
     policy: str
     level: str
@@ -52,6 +54,7 @@ class WorkUnit:
     code_version: str = ""
     seed_base: int = SEED_BASE
     session: str = ""
+    town: str = TOWNS[0]
 
     @property
     def key(self) -> dict[str, Any]:
@@ -62,6 +65,7 @@ class WorkUnit:
             "seed_base": self.seed_base,
             "seed": self.seed,
             "steps": self.steps,
+            "town": self.town,
             "code_version": self.code_version,
             "predictor_sha256": self.predictor_sha256 if self.policy == "sff-predictor" else None,
         }
@@ -115,6 +119,7 @@ def run_unit(unit: WorkUnit) -> dict[str, Any]:
         aggression=unit.level,
         seed=unit.seed,
         steps=unit.steps,
+        town=unit.town,
         force=True,
         policy_params=params,
     )

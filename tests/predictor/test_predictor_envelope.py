@@ -4,14 +4,15 @@ hand-computed values and direct counts."""
 import numpy as np
 
 from sffaudit.log.types import LightState
-from sffaudit.predictor.claims import shift_progress
 from sffaudit.predictor.envelope import (
+    brake_floor,
     calibrate_q,
     coverage,
     edge_profiles,
     envelope,
     leader_caps,
     light_caps,
+    shift_progress,
 )
 
 DT = 0.2
@@ -90,10 +91,20 @@ def test_own_stop_after_the_horizon_and_caps():
 
 def test_shift_progress_rebases_a_profile():
     prog = (3.0 * T + 0.5 * T**2)[None, None]  # v0 3 m/s, +1 m/s^2
-    got = shift_progress(prog, 0.4, DT)  # exactly two label intervals later
+    got = shift_progress(prog, np.array([0.4]), DT)  # exactly two label intervals later
     t = T
     want = (3.0 * (t + 0.4) + 0.5 * (t + 0.4) ** 2) - (3.0 * 0.4 + 0.5 * 0.16)
     np.testing.assert_allclose(got[0, 0, :-2], want[:-2], atol=1e-9)  # inside the horizon
     # past the horizon: continued at the last interval's mean speed
     v_end = (prog[0, 0, -1] - prog[0, 0, -2]) / DT
     np.testing.assert_allclose(got[0, 0, -1] - got[0, 0, -3], 2 * DT * v_end)
+
+
+def test_low_edge_never_behind_the_max_brake_stop():
+    lo = np.zeros((2, H))  # a mode that stops at once: impossible at 10 m/s
+    hi = np.stack([12.0 * T, np.zeros(H)])
+    lo_f, hi_f = brake_floor(lo, hi, np.array([10.0, 0.0]), np.array([5.0, 5.0]), DT)
+    t = np.minimum(T, 2.0)  # 10 m/s at 5 m/s^2 stops after 2 s, 10 m on
+    np.testing.assert_allclose(lo_f[0], 10.0 * t - 2.5 * t**2)
+    assert lo_f[0, -1] == 10.0 and np.all(hi_f[0] >= lo_f[0])
+    np.testing.assert_array_equal(lo_f[1], 0.0)  # a standing actor keeps its own spot
