@@ -12,7 +12,8 @@ Each run row carries its own provenance (`sffaudit.bench.units`). From them:
   `wall_s` (wall seconds of each run).
 - the grid: runs per policy, levels, steps, iterations per policy, seed bases and the seed
   range, and whether every seed lies in the evaluation range (>= `units.EVAL_SEED_BASE`);
-- the code versions (commits), predictor checkpoints and machines (cpu model, cores) seen.
+- the town presets (None for a table written before runs recorded their town), the code
+  versions (commits), predictor checkpoints and machines (cpu model, cores) seen.
 A figure whose columns a runs table lacks (one written before the runs recorded it) is None.
 """
 
@@ -86,6 +87,7 @@ def bench_meta(runs: pd.DataFrame) -> dict[str, Any]:
         "seed_bases": sorted(int(b) for b in np.unique(bases)),
         "seed_range": [int(seeds.min()), int(seeds.max())] if seeds.size else None,
         "evaluation_seeds": bool(seeds.size and seeds.min() >= EVAL_SEED_BASE),
+        "towns": _unique(runs, "town"),
         "code_versions": _unique(runs, "code_version"),
         "predictor_sha256": _unique(runs, "predictor_sha256"),
         "machines": machines,
