@@ -177,9 +177,10 @@ class ScenarioConfig:
     by hand). Spawn placement: every vehicle is put on a road lane, drawn in proportion to lane
     length, at least `spawn_clearance_m` [m] (`respawn_clearance_m` for a replacement after a
     collision) from every other vehicle; an NPC is drawn instead, with probability
-    `spawn_near_ego_share`, with a lane weight of length x exp(-distance of the lane's middle
-    from the ego / `spawn_near_ego_m` [m]): the traffic the ego will meet, as a town spawns its
-    cars where they are seen."""
+    `spawn_on_route_share`, on a road lane of the ego's route that starts less than
+    `spawn_on_route_horizon_m` [m] ahead of the ego, with the weight lane length x
+    exp(-distance ahead / `spawn_on_route_m` [m]): traffic the ego will meet, as a town whose
+    cars start on the roads around the ego's spawn point."""
 
     n_npcs: int = 50
     dt_s: float = 0.05
@@ -192,15 +193,18 @@ class ScenarioConfig:
     respawn_after_s: float = 3.0
     spawn_clearance_m: float = 14.0
     respawn_clearance_m: float = 35.0
-    spawn_near_ego_share: float = 0.0
-    spawn_near_ego_m: float = 80.0
+    spawn_on_route_share: float = 0.0
+    spawn_on_route_m: float = 80.0
+    spawn_on_route_horizon_m: float = 250.0
     preset: str = "custom"
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.spawn_near_ego_share <= 1.0:
-            raise ConfigError("ScenarioConfig.spawn_near_ego_share must lie between 0 and 1.")
-        if self.spawn_near_ego_m <= 0.0:
-            raise ConfigError("ScenarioConfig.spawn_near_ego_m must be positive.")
+        if not 0.0 <= self.spawn_on_route_share <= 1.0:
+            raise ConfigError("ScenarioConfig.spawn_on_route_share must lie between 0 and 1.")
+        if self.spawn_on_route_m <= 0.0 or self.spawn_on_route_horizon_m <= 0.0:
+            raise ConfigError(
+                "ScenarioConfig.spawn_on_route_m and spawn_on_route_horizon_m must be positive."
+            )
         if isinstance(self.aggression, str):
             object.__setattr__(self, "aggression", AggressionLevel.named(self.aggression))
         if not 0 <= self.n_npcs <= 200:

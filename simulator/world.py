@@ -76,10 +76,8 @@ class World:
         self.road_map, self.geometry = town_of(self.config.town)
         self._params = drive_params(self.config.driver, self.config.aggression, self.config.dt_s)
         self._road_lanes = np.flatnonzero(self.road_map.junction < 0)
-        mid_x, mid_y, _ = self.geometry.pose(
-            self._road_lanes, 0.5 * self.geometry.length[self._road_lanes]
-        )
-        self._road_mid_xy = (mid_x, mid_y)
+        self._road_index = np.full(self.road_map.n_lanes, -1, np.int64)  # lane -> road row
+        self._road_index[self._road_lanes] = np.arange(self._road_lanes.size)
         self._specs = self.config.vehicle_specs()
         self._n = 1 + self.config.n_npcs
         self._light_ids = np.arange(self.road_map.signal_junction.size, dtype=np.int32)
@@ -168,18 +166,39 @@ class World:
 
     def _lane_weights(self, row: int) -> np.ndarray:
         """(R,) spawn probabilities of the road lanes for `row`: in proportion to length, or
-        for an NPC, with probability `spawn_near_ego_share`, to length x exp(-distance of the
-        lane's middle from the ego / spawn_near_ego_m) (`ScenarioConfig`). No draw is made
-        when the share is 0, so such a scenario's random streams are those of a town without
-        this rule."""
+        for an NPC, with probability `spawn_on_route_share`, over the road lanes of the ego's
+        route starting less than `spawn_on_route_horizon_m` ahead of it, as length x
+        exp(-distance ahead / spawn_on_route_m) (`ScenarioConfig`). No draw is made when the
+        share is 0, so such a scenario's random streams are those of a town without the rule."""
         cfg = self.config
-        w = self.geometry.length[self._road_lanes]
-        near = row != EGO_ROW and cfg.spawn_near_ego_share > 0.0
-        if near and self._rng_spawn.random() < cfg.spawn_near_ego_share:
-            mid_x, mid_y = self._road_mid_xy
-            d = np.hypot(mid_x - self.x[EGO_ROW], mid_y - self.y[EGO_ROW])
-            w = w * np.exp(-d / cfg.spawn_near_ego_m)
-        return w / w.sum()
+        lens = self.geometry.length[self._road_lanes]
+        on_route = row != EGO_ROW and cfg.spawn_on_route_share > 0.0
+        if on_route and self._rng_spawn.random() < cfg.spawn_on_route_share:
+            ahead_m = self._route_ahead_m()
+            ok = np.isfinite(ahead_m) & (ahead_m < cfg.spawn_on_route_horizon_m)
+            if ok.any():
+                w = np.where(ok, lens * np.exp(-np.maximum(ahead_m, 0.0) / cfg.spawn_on_route_m),
+                             0.0)
+                return w / w.sum()
+        return lens / lens.sum()
+
+    def _route_ahead_m(self) -> np.ndarray:
+        """(R,) distance [m] along the ego's route from the ego to the start of each road lane
+        on it (negative for the ego's own lane; inf for a lane off the route). A step to a
+        neighbouring lane on the route advances nothing."""
+        g = self.geometry
+        route = g.route(int(self.lane[EGO_ROW]), int(self.driver.dest_lane[EGO_ROW]))
+        adv = g.length[route].astype(np.float64)
+        if route.size > 1:
+            prev, nxt = route[:-1], route[1:]
+            lateral = (nxt == self.road_map.left[prev]) | (nxt == self.road_map.right[prev])
+            adv[:-1][lateral] = 0.0
+        start = np.cumsum(adv) - adv - float(self.s[EGO_ROW])
+        out = np.full(self._road_lanes.size, np.inf)
+        index = self._road_index[route]
+        on_road = index >= 0
+        np.minimum.at(out, index[on_road], start[on_road])
+        return out
 
     def _place(self, row: int, others: np.ndarray, clearance_m: float, initial: bool) -> bool:
         """Put `row` on a free road-lane spot at least `clearance_m` from `others`, its lane

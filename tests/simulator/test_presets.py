@@ -79,26 +79,27 @@ def test_axis_phasing_opposite_arms_together() -> None:
         assert not both.any()
 
 
-def _median_npc_distance_to_ego(cfg: ScenarioConfig, seeds: range) -> float:
-    out = []
+def _share_on_ego_route(cfg: ScenarioConfig, seeds: range) -> float:
+    """Share of NPCs that start on a lane of the ego's route."""
+    on = []
     for seed in seeds:
-        st = World(cfg).reset(seed).states
-        out.append(np.median(np.hypot(st.x[1:] - st.x[0], st.y[1:] - st.y[0])))
-    return float(np.mean(out))
+        w = World(cfg)
+        obs = w.reset(seed)
+        on.append(np.isin(obs.states.lane[1:], obs.route_lanes).mean())
+    return float(np.mean(on))
 
 
-def test_spawn_near_the_ego() -> None:
-    """With the near-ego rule (every NPC, length scale 30 m) the NPCs start much closer to the
-    ego than when drawn by lane length alone in the same town (20 NPCs, so the clearance does
-    not fill the ego's neighbourhood)."""
-    base = dataclasses.replace(scenario("calibrated"), n_npcs=20)
-    near = dataclasses.replace(base, spawn_near_ego_share=1.0, spawn_near_ego_m=30.0)
-    uniform = dataclasses.replace(base, spawn_near_ego_share=0.0)
-    assert _median_npc_distance_to_ego(near, range(6)) < 0.7 * _median_npc_distance_to_ego(
-        uniform, range(6)
-    )
+def test_spawn_on_the_ego_route() -> None:
+    """With the on-route rule for every NPC (10 NPCs, so the route has room) most NPCs start on
+    the ego's route; drawn by lane length alone, few do; the calibrated preset lies between."""
+    base = dataclasses.replace(scenario("calibrated"), n_npcs=10)
+    every = dataclasses.replace(base, spawn_on_route_share=1.0)
+    never = dataclasses.replace(base, spawn_on_route_share=0.0)
+    seeds = range(8)
+    assert _share_on_ego_route(every, seeds) > 0.8
+    assert _share_on_ego_route(never, seeds) < 0.3
     with pytest.raises(ConfigError):
-        dataclasses.replace(base, spawn_near_ego_share=1.5)
+        dataclasses.replace(base, spawn_on_route_share=1.5)
 
 
 def test_calibrated_is_deterministic() -> None:
