@@ -52,7 +52,8 @@ def evaluated(tmp_path_factory) -> list[dict]:
     rows, scenes = [], []
     for seed in SEEDS:
         path = tmp_path_factory.mktemp("pet") / f"autopilot_high_{seed}.mcap"
-        record_run(path, policy="autopilot", aggression="high", seed=seed, steps=STEPS)
+        record_run(path, policy="autopilot", aggression="high", seed=seed, steps=STEPS,
+                   town="classic")  # the long runs with many crossings this count needs
         log = read(path)
         zones = ConflictTables.of(log.road_map).kernel
         s = log.states

@@ -271,7 +271,8 @@ def test_record_and_recorded_rho_matches_replay(tmp_path):
     from sffaudit.record import record_run
 
     out = tmp_path / "sff.mcap"
-    summary = record_run(out, policy="sff", aggression="high", seed=0, steps=400)
+    summary = record_run(out, policy="sff", aggression="high", seed=0, steps=400,
+                         town="classic")  # calibrated seed 0 binds no actor in 400 steps
     assert summary.steps >= 1
     log = read(out)
     params = log.meta.policy_params
