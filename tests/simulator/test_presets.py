@@ -96,8 +96,9 @@ def test_spawn_on_the_ego_route() -> None:
     every = dataclasses.replace(base, spawn_on_route_share=1.0)
     never = dataclasses.replace(base, spawn_on_route_share=0.0)
     seeds = range(8)
-    assert _share_on_ego_route(every, seeds) > 0.8
-    assert _share_on_ego_route(never, seeds) < 0.3
+    share_every, share_never = _share_on_ego_route(every, seeds), _share_on_ego_route(never, seeds)
+    assert share_every > 0.8 and share_never < 0.3
+    assert share_never < _share_on_ego_route(base, seeds) < share_every
     with pytest.raises(ConfigError):
         dataclasses.replace(base, spawn_on_route_share=1.5)
 
