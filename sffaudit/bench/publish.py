@@ -119,6 +119,8 @@ def command(runs: pd.DataFrame, meta: dict[str, Any]) -> str:
              f"--seed-base {base}"]  # fmt: skip
     if plain != list(POLICIES):
         parts.append(f"--policies {','.join(plain)}")
+    if meta.get("towns"):
+        parts.append(f"--town {','.join(meta['towns'])}")
     if "sff-predictor" in per:
         path = runs.loc[runs["policy"] == "sff-predictor", "predictor"].dropna()
         parts.append(f"--predictor {path.iloc[0] if len(path) else 'PATH'}")
@@ -147,8 +149,10 @@ def provenance_sentence(runs: pd.DataFrame) -> str:
         times = (f"{wall} wall (the sum over {n} session{'s' if n > 1 else ''} of first run "
                  f"start to last run end), {cpu} CPU summed over runs; recording {rec} and "
                  f"auditing {aud} of wall summed over runs")  # fmt: skip
-    return (f"Latest table: `{md_text(command(runs, meta))}`: {meta['runs']} runs ({per}) on "
-            f"world seeds {lo}-{hi} ({rule}); code {code}; machine {machines}; {times}. All "
+    towns = ", ".join(f"`{md_text(t)}`" for t in meta.get("towns") or [])
+    towns = f"the town {towns}" if towns else "a town not recorded (before town presets)"
+    return (f"Latest table: `{md_text(command(runs, meta))}`: {meta['runs']} runs ({per}) in "
+            f"{towns}, on world seeds {lo}-{hi} ({rule}); code {code}; machine {machines}; {times}. All "
             "figures here are computed from `runs.parquet` (`bench_meta.json`).")  # fmt: skip
 
 
