@@ -153,7 +153,8 @@ def provenance_sentence(runs: pd.DataFrame) -> str:
     towns = f"the town {towns}" if towns else "a town not recorded (before town presets)"
     return (f"Latest table: `{md_text(command(runs, meta))}`: {meta['runs']} runs ({per}) in "
             f"{towns}, on world seeds {lo}-{hi} ({rule}); code {code}; machine {machines}; "
-            f"{times}. All figures here are computed from `runs.parquet` (`bench_meta.json`).")  # fmt: skip
+            f"{times}. All figures here are computed from `runs.parquet` "
+            "(`bench_meta.json`).")  # fmt: skip
 
 
 def readme_block(runs: pd.DataFrame, link: str = "reports/bench") -> str:
