@@ -17,7 +17,12 @@ autograd through the whole claim construction (frame inverse, closed-form profil
 the overlap integral of a (pair, slice) cell is one autograd node whose value and pose
 derivatives come from one numba pass (`kernels.smooth_overlap`, `_SmoothOverlap`). The
 (pair, slice) cells that contribute are picked without gradients by a numba kernel
-(`kernels.potential.smooth_hits`).
+(`kernels.potential.smooth_hits`). Consecutive cells of a pair at which neither footprint
+moved (both standing, or both stopped in the tail) are one run: its poses are evaluated once,
+at an arc length whose value is the run's and whose derivative is the weighted mean of the
+cells' (`smooth_pair_potential`), so rho_eps and its gradient are those of the cell-by-cell sum
+up to rounding (1e-14 relative on a town log) at the cost of one cell per run (51 stacked cars
+for 300 steps: 10.1 s -> 3.5 s CPU for the forces; a 5000-step town log: 1.9x less).
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from sffaudit.sff.kernels.claims import lane_args
 from sffaudit.sff.kernels.potential import smooth_hits
 from sffaudit.sff.kernels.smooth_overlap import overlap_grad
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.procedure import ProcedureRows, lane_frame, poses
+from sffaudit.sff.procedure import ProcedureRows, lane_frame, path_poses
 
 
 def smooth_pair_potential(
@@ -91,30 +96,63 @@ def smooth_pair_potential(
     if pp.shape[0] == 0:
         return (xa.sum() + xb.sum()) * 0.0 + torch.zeros(p, dtype=torch.float64)
     tabs = lanes.torch_tables() if lanes is not None else None
-    tq = tau[pp, qq][:, None]
+    pp_t, qq_t = torch.as_tensor(pp), torch.as_tensor(qq)
+    sig_a = _arc_m(rows, xa, ia, pp, tau[pp_t, qq_t])
+    sig_b = _arc_m(rows, xb, ib, pp, tau[pp_t, qq_t])
+    w_cell = weight[pp_t, qq_t]
+    # runs: consecutive cells of one pair at the same arc lengths of both rows (both standing
+    # still) have the same poses, so one cell of weight W = sum w_k stands for the run, at
+    # the arc length s + sum w_k (s_k - s) / W: the same value, and the same first
+    # derivative (sum_k w_k ds_k/dx), so rho_eps and its gradient are unchanged
+    sa_np, sb_np = sig_a.detach().numpy(), sig_b.detach().numpy()
+    first = np.ones(pp.shape[0], dtype=bool)
+    first[1:] = (pp[1:] != pp[:-1]) | (sa_np[1:] != sa_np[:-1]) | (sb_np[1:] != sb_np[:-1])
+    run_t = torch.as_tensor(np.cumsum(first) - 1)
+    n_run = int(run_t[-1]) + 1
+    w_run = torch.zeros(n_run, dtype=torch.float64).index_add(0, run_t, w_cell)
+
+    def run_arc(sig: torch.Tensor) -> torch.Tensor:
+        rest = sig.detach()[torch.as_tensor(np.flatnonzero(first))]
+        moved = torch.zeros(n_run, dtype=torch.float64).index_add(
+            0, run_t, w_cell * (sig - sig.detach()))
+        return (rest + moved / w_run)[:, None]
+
+    pr = pp[first]
     fa = fb = None
     if lanes is not None:
-        fa = tuple(q[pp] for q in lane_frame(rows, lanes, tabs, ia, xa))
-        fb = tuple(q[pp] for q in lane_frame(rows, lanes, tabs, ib, xb))
-    ax, ay, ayaw = poses(rows, lanes, config.blend_m, tq, sel=ia[pp], x=xa[pp], tabs=tabs, frame=fa)
-    bx, by, byaw = poses(rows, lanes, config.blend_m, tq, sel=ib[pp], x=xb[pp], tabs=tabs, frame=fb)
+        fa = tuple(q[pr] for q in lane_frame(rows, lanes, tabs, ia, xa))
+        fb = tuple(q[pr] for q in lane_frame(rows, lanes, tabs, ib, xb))
+    blend = config.blend_m
+    ax, ay, ayaw = path_poses(rows, lanes, blend, run_arc(sig_a), ia[pr], xa[pr], tabs, fa)
+    bx, by, byaw = path_poses(rows, lanes, blend, run_arc(sig_b), ib[pr], xb[pr], tabs, fb)
     area = _smooth_overlap(
         ax[:, 0],
         ay[:, 0],
         ayaw[:, 0],
-        torch.as_tensor(rows.half_len[ia[pp]]),
-        torch.as_tensor(rows.half_wid[ia[pp]]),
+        torch.as_tensor(rows.half_len[ia[pr]]),
+        torch.as_tensor(rows.half_wid[ia[pr]]),
         bx[:, 0],
         by[:, 0],
         byaw[:, 0],
-        torch.as_tensor(rows.half_len[ib[pp]]),
-        torch.as_tensor(rows.half_wid[ib[pp]]),
+        torch.as_tensor(rows.half_len[ib[pr]]),
+        torch.as_tensor(rows.half_wid[ib[pr]]),
         eps,
         config.quad_nodes,
     )
-    pp_t, qq_t = torch.as_tensor(pp), torch.as_tensor(qq)
-    contrib = area * weight[pp_t, qq_t]
+    contrib = area * w_run
+    pp_t = torch.as_tensor(pr)
     return torch.zeros(p, dtype=torch.float64).index_add(0, pp_t, contrib)
+
+
+def _arc_m(
+    rows: ProcedureRows, x: torch.Tensor, sel: np.ndarray, pp: np.ndarray, tau_s: torch.Tensor
+) -> torch.Tensor:
+    """Arc length [m] of rows sel[pp] (Q,) at elapsed times tau_s (Q,) [s], differentiable in
+    the speed x[pp, 3] (clamped at 0, as `procedure.poses` does)."""
+    v = torch.clamp(x[torch.as_tensor(pp), 3], 0.0, None)
+    rs = sel[pp]
+    return profile.distance(v, torch.as_tensor(rows.a[rs]), torch.as_tensor(rows.reaction_s[rs]),
+                            torch.as_tensor(rows.brake_mps2[rs]), tau_s)
 
 
 class _SmoothOverlap(torch.autograd.Function):

@@ -155,3 +155,34 @@ def test_off_map_projection_is_chunked() -> None:
     # four times the points, about the same peak (one block's temporaries, where the old code
     # grew 4x), and below a single one of the whole call's (M, segments, 2) arrays
     assert peak < 1.3 * peak_quarter and peak < unchunked_mb, (peak, peak_quarter, unchunked_mb)
+
+
+# The child audits the stacked log after a warm-up audit of a small log of the same kind (the
+# kernels' load and first calls are not the input's cost), CPU time of the audit call alone.
+AUDIT_CODE = (
+    "import sys, time\n"
+    "import sffaudit.audit as A\n"
+    "from sffaudit.log import read\n"
+    "A.audit(read(WARM))\n"
+    "log = read(PATH)\n"
+    "t0 = time.process_time()\n"
+    "res = A.audit(log)\n"
+    "print(f'pairs {len(res.pairs)} elapsed {time.process_time() - t0:.3f}', file=sys.stderr)\n"
+)
+STACKED_AUDIT_MAX_S = 7.0  # issue 18: 51 actors stacked for 300 steps audit in <= 7 s CPU
+
+
+def test_stacked_actors_audit_in_bounded_time() -> None:
+    """51 cars stacked on one spot for 300 steps: every one of the 1,275 pairs overlaps at
+    every step (382,500 exact potentials and forces), all standing, audited in <= 7 s CPU."""
+    with tempfile.TemporaryDirectory() as tmp:
+        warm, path = Path(tmp) / "warm.mcap", Path(tmp) / "stacked.mcap"
+        warm.write_bytes(_hostile.stacked(n_steps=3, n_actors=4))
+        path.write_bytes(_hostile.stacked())
+        code = AUDIT_CODE.replace("WARM", repr(str(warm)))
+        results = _children({"stacked": path}, code)
+    code_, _wall, _rss_mb, err = results["stacked"]
+    assert code_ == 0 and "Traceback" not in err, err
+    last = err.strip().splitlines()[-1].split()
+    assert int(last[1]) == 300 * 51 * 50 // 2, last  # every pair-step has rho > 0
+    assert float(last[-1]) <= STACKED_AUDIT_MAX_S, last

@@ -60,8 +60,11 @@ intermediate --seed 0` (115,467 candidate pair-steps, 1,901 with rho > 0) and `-
 (8.0) us a pair before the directional bound and 3.3 (3.1) us with it, 96 % of them cleared
 by `window_clear`; exact_pair_rho over the log 1.30 (1.04) s before, 0.47 (0.41) s with it.
 
-Two parked boxes: the area is constant and rho is area * (t_end - t0) up to rounding; no slice
-grid, no end effects.
+Two standing rows (`exact_parts.standing`: no speed, an acceleration <= 0, so a reaction time
+holds no motion) open no motion phase: the area is constant and rho is area * (t_end - t0)
+from one overlap, no quadrature, no slice grid, no end effects (tests/sff/test_exact_standing.py
+against shapely). 51 cars stacked on one spot for 300 steps (tests/robustness, 382,500
+overlapping pair-steps): exact_pair_rho 3.45 s -> 1.16 s CPU with this closed form.
 
 What the grid sum `potential.pair_rho` (sum over slices k * dt in [t0, t_end] of area * dt)
 gets wrong: both window ends count at full weight (a closed window holds one slice too many

@@ -57,6 +57,7 @@ from sffaudit.sff.kernels.claims import (
     path_count,
     row_pose,
 )
+from sffaudit.sff.kernels.exact_parts import standing
 from sffaudit.sff.kernels.exact_screen import reach_clears
 from sffaudit.sff.kernels.geometry import distance, frame_pose, wrap_angle
 from sffaudit.sff.kernels.pairs import EPS_T, REACH_SLACK_M
@@ -314,6 +315,8 @@ def window_clear(
         if _pieces_clear(nodes, 1, bd, blend_m, slack_m):
             out[q] = True
             continue
+        if standing(rm, a) and standing(rm, b):
+            continue  # nothing moves: each quarter's test is the whole window's
         for k in range(1, WINDOW_SPLIT):
             _fill_node(ra, lt, a, b, na, nb, t0 + (t1 - t0) * k / WINDOW_SPLIT, blend_m,
                        nodes, k)

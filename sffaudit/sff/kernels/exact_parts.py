@@ -18,11 +18,21 @@ _G3 = 0.7745966692414834  # sqrt(3/5): 3-point Gauss-Legendre nodes 0, +-_G3
 
 
 @njit(cache=True, inline="always")
+def standing(rm: np.ndarray, i: int) -> bool:
+    """True when row i never moves: no speed and an acceleration that cannot start it (its
+    arc length `geometry.distance` is 0 at every elapsed time)."""
+    return rm[i, RV] <= 0.0 and rm[i, RA] <= 0.0
+
+
+@njit(cache=True, inline="always")
 def phases(rm: np.ndarray, i: int) -> tuple[float, float, float, float]:
     """Row i's absolute end of the reaction phase and standstill time [s], the arc length [m]
-    and speed [m/s] at the end of the reaction phase (the formulas of `geometry.distance`)."""
+    and speed [m/s] at the end of the reaction phase (the formulas of `geometry.distance`).
+    A `standing` row is at rest from RT0 on: its reaction time holds no motion, so it opens
+    no motion phase (two standing rows take the closed form area * span of the rest phase,
+    not the quadrature of a phase in which nothing moves)."""
     v, a, r, b = rm[i, RV], rm[i, RA], rm[i, RREACT], rm[i, RBRAKE]
-    r1 = min(r, v / -a) if a < 0 else r
+    r1 = 0.0 if standing(rm, i) else (min(r, v / -a) if a < 0 else r)
     v1 = max(v + a * r1, 0.0)
     s1 = v * r1 + 0.5 * a * r1 * r1
     return rm[i, RT0] + r1, rm[i, RT0] + r1 + v1 / b, s1, v1

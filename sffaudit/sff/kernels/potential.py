@@ -136,14 +136,25 @@ def smooth_hits(
         fill_poses(ra, a, blend_m, tq, n, lt, pa)
         fill_poses(ra, b, blend_m, tq, n, lt, pb)
         m = 0
+        prev = False
         for k in range(kc):
             if not live[q, k]:
                 continue
+            if m > 0 and (
+                pa[0, m] == pa[0, m - 1] and pa[1, m] == pa[1, m - 1]
+                and pa[2, m] == pa[2, m - 1] and pb[0, m] == pb[0, m - 1]
+                and pb[1, m] == pb[1, m - 1] and pb[2, m] == pb[2, m - 1]
+            ):
+                hit[q, k] = prev  # both standing still: the previous live slice's answer
+                m += 1
+                continue
+            prev = False
             if (pa[0, m] - pb[0, m]) ** 2 + (pa[1, m] - pb[1, m]) ** 2 < rad * rad:
                 area = rect_area(
                     pa[0, m], pa[1, m], pa[2, m], hla, hwa, pb[0, m], pb[1, m], pb[2, m], hlb,
                     hwb, buf,
                 )
-                hit[q, k] = area > 0
+                prev = area > 0
+            hit[q, k] = prev
             m += 1
     return hit
