@@ -31,6 +31,16 @@ def os_error_line(path: Path, exc: OSError, kept: str = "nothing half-written wa
     return f"cannot write {path}: {reason}; {kept}."
 
 
+def make_parent(target: Path) -> Path:
+    """Create `target`'s folder (and its parents) if missing; an OS refusal (a parent that is a
+    file, a full disk, no permission) is one `OutputError` line naming `target`."""
+    try:
+        Path(target).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(os_error_line(Path(target), exc, "nothing was written")) from None
+    return Path(target)
+
+
 def fsync_path(path: Path) -> None:
     """Flush a written file (or a folder's entries) to the disk."""
     fd = os.open(path, os.O_RDONLY)

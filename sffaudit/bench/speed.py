@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sffaudit import atomic
 from sffaudit.bench.peers import highway_env_steps_per_second, sumo_steps_per_second
 from sffaudit.log.names import POLICIES
 
@@ -135,7 +136,11 @@ def _timed_audit(run_log: RunLog, config: AuditConfig) -> tuple[float, AuditResu
 def run_speed_bench(
     steps: int = 2000, out_path: Path | None = None, echo: Callable[[str], None] = print
 ) -> str:
-    """Run every measurement, return (and write to `out_path`) a Markdown table."""
+    """Run every measurement, return (and write to `out_path`) a Markdown table. An output
+    folder the OS refuses is one `OutputError` line before any measurement; a full disk at the
+    end, one line with nothing half-written (`atomic.write_text`)."""
+    if out_path is not None:
+        atomic.make_parent(out_path)
     from sffaudit.audit import AuditConfig
     from sffaudit.bench.world_cost import world_steps_per_second
     from sffaudit.log import read
@@ -255,7 +260,6 @@ def run_speed_bench(
         "",
     ]
     text = "\n".join(lines)
-    if out_path is not None:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        out_path.write_text(text)
+    if out_path is not None:  # whole or not at all: a full disk is one line, exit 2
+        atomic.write_text(atomic.make_parent(out_path), text)
     return text

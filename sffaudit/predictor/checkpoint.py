@@ -5,12 +5,14 @@ within the ranges of `ModelConfig` and `RasterConfig` (which bound memory)."""
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from sffaudit import atomic
 from sffaudit.errors import CheckpointError
 from sffaudit.predictor.features import N_FEATURES
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig
@@ -30,17 +32,22 @@ def save_checkpoint(
     path: str | Path,
     info: dict[str, Any] | None = None,
 ) -> Path:
-    """Write `path` (state_dict) and its `.json` (model and raster configuration, `info`)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(model.state_dict(), path)
+    """Write `path` (state_dict) and its `.json` (model and raster configuration, `info`), each
+    through a temporary file (`atomic.atomic_path`); the weights are moved on only after the
+    configuration is whole, so a full disk is one `OutputError` line naming the file and leaves
+    the previous pair, if any, unchanged."""
+    path = atomic.make_parent(Path(path))
     doc = {
         "format": CHECKPOINT_FORMAT,
         "model": model.config.to_dict(),
         "raster": raster.__dict__.copy(),
         "info": info or {},
     }
-    config_path(path).write_text(json.dumps(doc, indent=2, sort_keys=True))
+    weights = io.BytesIO()  # serialised first: a failed write is then an OSError
+    torch.save(model.state_dict(), weights)
+    with atomic.atomic_path(path) as tmp_pt:
+        tmp_pt.write_bytes(weights.getvalue())
+        atomic.write_text(config_path(path), json.dumps(doc, indent=2, sort_keys=True))
     return path
 
 

@@ -8,12 +8,14 @@ import contextlib
 import functools
 import io
 import os
+import resource
+import signal
 import subprocess
 import sys
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -399,3 +401,30 @@ def child_peak_rss_mb(code: str, timeout_s: float = 60.0) -> tuple[int, float, s
     assert proc.stdout is not None
     err, peak_mb = split_peak(proc.stderr.read().decode())
     return proc.returncode, peak_mb, err + proc.stdout.read().decode()
+
+
+@contextlib.contextmanager
+def small_disk(tmp_path: Path, size_kb: int) -> Iterator[tuple[Path, dict]]:
+    """A folder where writes fail past about `size_kb`: a real tmpfs of that size when this
+    process may mount one (ENOSPC), else an RLIMIT_FSIZE on the child (EFBIG)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    mounted = (
+        os.geteuid() == 0
+        and subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size_kb}k", "tmpfs", str(mnt)],
+            capture_output=True,
+        ).returncode
+        == 0
+    )
+    limit = size_kb * 1024
+
+    def preexec() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    try:
+        yield mnt, ({} if mounted else {"preexec_fn": preexec})
+    finally:
+        if mounted:
+            subprocess.run(["umount", "-l", str(mnt)], check=False)

@@ -1,11 +1,15 @@
 """`bench table` outputs: a stored run is reused only under the same run key (policy, level,
-seed, steps, code version, checkpoint hash); bad grids fail before any work or any file."""
+seed, steps, code version, checkpoint hash); bad grids fail before any work or any file; a full
+disk (a real small tmpfs when this test may mount one, else RLIMIT_FSIZE) during `bench table`
+or `train-predictor` is one line, exit 2, and leaves no file; `bench speed` refuses an output
+folder the OS refuses before it measures anything."""
 
 from __future__ import annotations
 
 import json
 import os
 import subprocess
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,7 +18,7 @@ import pytest
 from sffaudit.bench.table import checkpoint_sha256, make_units
 from sffaudit.bench.units import _load_done
 from sffaudit.errors import ConfigError, InputFileError
-from tests.robustness._support import PYTHON, ROOT
+from tests.robustness._support import PYTHON, ROOT, small_disk
 
 ENV = {**os.environ, "RERUN_ANALYTICS": "0", "PYTHONPATH": str(ROOT)}
 
@@ -57,3 +61,48 @@ def test_missing_checkpoint_and_empty_grids_fail_before_any_work(tmp_path: Path)
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
         assert not (tmp_path / "b" / "runs.parquet").exists()
         assert not (tmp_path / "b" / "runs").exists()  # no unit ran
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+
+
+def test_full_disk_bench_table_is_one_line_and_leaves_no_file(tmp_path: Path) -> None:
+    with small_disk(tmp_path, 96) as (disk, kw):
+        r = subprocess.run(
+            [PYTHON, "-m", "sffaudit.cli", "bench", "table", "--iterations", "1", "--steps",
+             "60", "--policies", "autopilot", "--levels", "no", "--workers", "1", "-o",
+             str(disk / "b")],
+            capture_output=True, text=True, timeout=600, env=ENV, **kw,
+        )
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.count("\n") == 1 and "cannot write" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr + r.stdout
+        assert _files(disk) == [], _files(disk)  # no partial log, no table
+
+
+def test_full_disk_train_predictor_is_one_line_and_leaves_no_file(tmp_path: Path) -> None:
+    with small_disk(tmp_path, 96) as (disk, kw):  # the checkpoint is ~350 KB
+        r = subprocess.run(
+            [PYTHON, "-m", "sffaudit.cli", "train-predictor", str(ROOT / "recordings" /
+             "sample.mcap"), "-o", str(disk / "p.pt"), "--epochs", "1", "--max-minutes", "0.05"],
+            capture_output=True, text=True, timeout=600, env=ENV, **kw,
+        )
+        assert r.returncode == 2, r.stderr
+        err = r.stderr.strip().splitlines()
+        assert err and "cannot write" in err[-1] and "p.pt" in err[-1], r.stderr
+        assert "Traceback" not in r.stderr + r.stdout
+        assert _files(disk) == [], _files(disk)  # neither the weights nor the .json
+
+
+def test_bench_speed_refuses_an_unwritable_output_before_measuring(tmp_path: Path) -> None:
+    (tmp_path / "a_file").write_text("")
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [PYTHON, "-m", "sffaudit.cli", "bench", "speed", "--steps", "200", "-o",
+         str(tmp_path / "a_file" / "speed.md")],
+        capture_output=True, text=True, timeout=600, env=ENV,
+    )
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "cannot write" in r.stderr and "measuring" not in r.stdout + r.stderr
+    assert time.monotonic() - t0 < 60.0  # refused at once, not after the measurements

@@ -6,13 +6,10 @@ signal is sent by the recording process to itself at the chosen write (`McapWrit
 
 from __future__ import annotations
 
-import contextlib
 import os
-import resource
 import signal
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -20,7 +17,7 @@ import pytest
 from sffaudit.errors import OutputError
 from sffaudit.log import read
 from sffaudit.log.writer import RunWriter
-from tests.robustness._support import PYTHON, ROOT, road_map, run_meta
+from tests.robustness._support import PYTHON, ROOT, road_map, run_meta, small_disk
 
 STEPS = 200
 ENV = {**os.environ, "RERUN_ANALYTICS": "0", "PYTHONPATH": str(ROOT)}
@@ -158,33 +155,6 @@ def test_second_writer_in_process_is_refused_and_lock_released(tmp_path: Path) -
     assert not list(tmp_path.glob(".*.lock"))
     with RunWriter(path, run_meta(1), road_map(), force=True):  # free again
         pass
-
-
-@contextlib.contextmanager
-def small_disk(tmp_path: Path, size_kb: int) -> Iterator[tuple[Path, dict]]:
-    """A folder where writes fail past about `size_kb`: a real tmpfs of that size when this
-    process may mount one (ENOSPC), else an RLIMIT_FSIZE on the child (EFBIG)."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    mounted = (
-        os.geteuid() == 0
-        and subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", f"size={size_kb}k", "tmpfs", str(mnt)],
-            capture_output=True,
-        ).returncode
-        == 0
-    )
-    limit = size_kb * 1024
-
-    def preexec() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-
-    try:
-        yield mnt, ({} if mounted else {"preexec_fn": preexec})
-    finally:
-        if mounted:
-            subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
 def test_full_disk_record_is_one_line_and_leaves_nothing(tmp_path: Path) -> None:
