@@ -322,6 +322,7 @@ def read(path: str | Path, *, allow_truncated: bool = True) -> RunLog:
     )
     events = _decode(codec.decode_events, payloads.get(EVENTS_TOPIC, []), f"{where} {EVENTS_TOPIC}")
     validate.check_states(states, road_map.n_lanes, where)
+    validate.check_ego(int(meta.ego_id), states, where)
     validate.check_decisions(decisions, states, where)
     validate.check_events(events, states, where)
     end = None

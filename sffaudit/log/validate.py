@@ -31,6 +31,7 @@ MAX_STATE_CELLS = 50_000_000
 MAX_TERM_KEYS = 256
 # Plausibility bounds far outside any drive, so squares, float32 casts (viewers) and sums stay
 # finite: coordinates within 10,000 km, boxes up to 1 km, speeds and accelerations up to 1,000.
+MAX_DT_S = 60.0  # a simulator step, or a sparse SUMO FCD period, is far below a minute
 MAX_COORD_M = 1e7
 MAX_SIZE_M = 1e3
 MAX_SPEED_MPS = 1e3
@@ -62,7 +63,8 @@ _META_TYPES: dict[str, tuple[str, Any]] = {
     "schema_version": ("an integer", _is_int),
     "source": ("a string", lambda v: isinstance(v, str)),
     "seed": ("an integer", _is_int),
-    "dt_s": ("a finite number > 0", lambda v: _is_number(v) and v > 0),
+    "dt_s": (f"a finite number in (0, {MAX_DT_S:g}] [s]",
+             lambda v: _is_number(v) and 0 < v <= MAX_DT_S),
     "steps_planned": ("an integer >= 0", lambda v: _is_int(v) and v >= 0),
     "policy": ("a string", lambda v: isinstance(v, str)),
     "policy_params": ("a JSON object", lambda v: isinstance(v, Mapping)),
@@ -72,8 +74,9 @@ _META_TYPES: dict[str, tuple[str, Any]] = {
     "package_versions": ("a JSON object", lambda v: isinstance(v, Mapping)),
     "git_commit": ("a string", lambda v: isinstance(v, str)),
 }
-_SPEC_POSITIVE = ("length_m", "width_m", "wheelbase_m")
-_SPEC_NON_NEGATIVE = ("max_accel_mps2", "comfort_brake_mps2", "max_brake_mps2", "max_steer_rad")
+# max_brake_mps2 > 0: the safety procedure brakes at it (a 0 would never stop)
+_SPEC_POSITIVE = ("length_m", "width_m", "wheelbase_m", "max_brake_mps2")
+_SPEC_NON_NEGATIVE = ("max_accel_mps2", "comfort_brake_mps2", "max_steer_rad")
 
 
 def check_meta(d: Mapping[str, Any], where: str) -> None:
@@ -188,6 +191,16 @@ def check_states(s: StateSeries, n_lanes: int, where: str) -> None:
                f"an acceleration within +-{MAX_SPEED_MPS:g} [m/s^2]", row_steps)
 
 
+def check_ego(ego_id: int, s: StateSeries, where: str) -> None:
+    """An ego id >= 0 names an actor of /sim/state (-1: a log without an ego) once the log
+    holds a step: an ego that never appears would be audited as "no ego collision" instead of
+    as no ego at all. (A log without steps, or cut before its first chunk, is judged by the
+    reader and the audit as such.)"""
+    if ego_id >= 0 and s.n_steps > 0 and not np.isin(ego_id, s.ids):
+        raise _bad(where, "run metadata field 'ego_id'", ego_id,
+                   "an actor id of /sim/state or -1 (no ego)")
+
+
 def check_lights(ids: np.ndarray, states: np.ndarray, n_signals: int, where: str) -> None:
     """Light ids (flat, every message) are signal groups of the map; states `LightState`."""
     _first_bad(where, "/sim/lights id", ids, (ids < 0) | (ids >= n_signals),
@@ -232,13 +245,18 @@ def check_events(events: pd.DataFrame, s: StateSeries, where: str) -> None:
         a = events[c].to_numpy()
         bad = ~np.isin(a, s.ids) & ((a != -1) | (collision & (c == "actor")))
         _first_bad(where, f"/sim/events {c}", a, bad, "an actor id of /sim/state", steps)
+    other = events["other"].to_numpy()
+    _first_bad(where, "/sim/events other", other, collision & (other == events["actor"].to_numpy()),
+               "an actor other than the colliding one", steps)
 
 
 __all__ = [
     "MAX_ACTORS_PER_STEP",
+    "MAX_DT_S",
     "MAX_STATE_CELLS",
     "MAX_TERM_KEYS",
     "check_decisions",
+    "check_ego",
     "check_events",
     "check_lights",
     "check_meta",

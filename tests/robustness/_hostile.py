@@ -104,6 +104,7 @@ def crafted_metadata() -> dict[str, bytes]:
         "scenario_list": {"scenario": [1, 2]}, "seed_null": {"seed": None},
         "policy_null": {"policy": None}, "specs_list": {"vehicle_specs": [1]},
         "steps_planned_negative": {"steps_planned": -5}, "source_int": {"source": 3},
+        "ego_absent": {"ego_id": 99}, "dt_1e308": {"dt_s": 1e308},
     }
     for name, change in meta_changes.items():
         p = parts()
@@ -113,7 +114,8 @@ def crafted_metadata() -> dict[str, bytes]:
         p = parts()
         del p.meta["vehicle_specs"]["0"][drop]
         out[f"spec_{name}.mcap"] = p.build()
-    for name, value in (("negative_length", -4.5), ("string_brake", "8"), ("nan_like", 1e400)):
+    for name, value in (("negative_length", -4.5), ("string_brake", "8"), ("nan_like", 1e400),
+                        ("zero_brake", 0.0)):
         p = parts()
         p.meta["vehicle_specs"]["0"]["length_m" if "length" in name else "max_brake_mps2"] = value
         out[f"spec_{name}.mcap"] = p.build()
@@ -181,6 +183,7 @@ def crafted_tables() -> dict[str, bytes]:
     one("event_collision_no_actor", event(actor=-1))
     one("event_kind_bogus", event(kind="teleport"))
     one("event_nan_x", event(x=float("nan")))
+    one("event_self_collision", event(actor=1, other=1))
 
     def light(**fields: Any) -> Any:
         def change(p: LogParts) -> None:
