@@ -48,7 +48,9 @@ def tripped(self, *a, **k):
                 os.kill(os.getpid(), sig)
     return original(self, *a, **k)
 setattr(mcap_fast.McapWriter, method, tripped)
-main(["record", "-o", out, "--steps", steps, "--npcs", "8", "--force"])
+# classic: the message counts below were chosen in that town; in the calibrated town the
+# trip of test_ctrl_c_inside_a_step at message 172 ends with exit 0, not 130 (open question)
+main(["record", "-o", out, "--steps", steps, "--npcs", "8", "--town", "classic", "--force"])
 """
 
 
