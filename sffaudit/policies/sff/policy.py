@@ -15,6 +15,7 @@ from sffaudit.log import ActorKind, ActorStates, Decision, VehicleSpec
 from sffaudit.policies.base import Observation
 from sffaudit.policies.sff.creep import blocked_time, creep_step
 from sffaudit.policies.sff.cutin import with_ghosts
+from sffaudit.policies.sff.dodge import NO_MEMORY, Dodge, dodge_step, offset_point
 from sffaudit.policies.sff.junction import held_nominal
 from sffaudit.policies.sff.lateral import (
     lane_change_pose,
@@ -156,6 +157,7 @@ class SffPolicy:
         self._lc_target = -1
         self._lc_t = 0.0
         self._blocked_s = 0.0
+        self._dodge = NO_MEMORY
 
     # ------------------------------------------------------------------ decide
     def decide(self, obs: Observation) -> Decision:
@@ -204,7 +206,12 @@ class SffPolicy:
             creep_at = (self._potential, obs.t_s, path.lanes, tun.creep_accel_mps2)
             index, creeping, hit_ids, hit_rho = creep_step(st, rows, grid, rho, sel, *creep_at)
         a = float(grid[index])
-        steer = self._steer(obs, plan, v, spec, a, st_obs, e, lane, s_m)
+        dodge, self._dodge = dodge_step(
+            obs, st, rows, rho[index], rho[prep.nominal_index], sel.binding, a, a_nom, path.lanes,
+            self._potential, tun,
+            self._dodge, lambda nb: self._lane_change_clear(obs, nb, a, st, e, lane, s_m),
+        )
+        steer = self._steer(obs, plan, v, spec, a, st_obs, e, lane, s_m, dodge)
         binder = None if sel.binding < 0 else bool(st.speed[rows[sel.binding + 1]] > MOVING_MPS)
         self._blocked_s = blocked_time(
             self._blocked_s, obs.dt_s, v, a_nom, a, binder, tun.creep_speed_mps
@@ -215,6 +222,7 @@ class SffPolicy:
             "rise": float(sel.rise[index]),
             "n_admissible": float(sel.n_admissible),
             "n_near": float(near.n_within),
+            **dodge.terms(),
         }
         row_b, rho_b = binding_row(rows, src, rho[index], sel.binding, terms)
         if row_b >= 0:  # the same pair under the nominal candidate (the rationale cites it)
@@ -285,9 +293,11 @@ class SffPolicy:
         e: int,
         lane: int,
         s_m: float,
+        dodge: Dodge,
     ) -> float:
-        """Pure pursuit (`lateral`); starts, continues or ends a lane change. Along the
-        path the pursuit point is the plan's (`plan.plan_step`, the same lookahead)."""
+        """Pure pursuit (`lateral`); starts, continues or ends a lane change (the route's, or
+        a dodge into a free neighbouring lane, `dodge`). Along the path the pursuit point is
+        the plan's (`plan.plan_step`, the same lookahead), moved sideways by an in-lane dodge."""
         path = plan.path
         rm, tun = obs.road_map, self.tuning
         ld = tun.pursuit_gain_s * v + tun.pursuit_min_m
@@ -299,6 +309,8 @@ class SffPolicy:
                 or self._lc_target not in (int(rm.left[lane]), int(rm.right[lane]))
             ):
                 self._lc_target = -1
+        if dodge.lane >= 0 and self._lc_target != dodge.lane:  # clear: tested by the rule
+            self._lc_target, self._lc_t = dodge.lane, 0.0
         target = path.lane_change_to
         length = float(rm.lane_length_m[lane])
         if (
@@ -314,7 +326,7 @@ class SffPolicy:
             s_p = s_t + max(ld, tun.lane_change_min_m)
             point = pursuit_point(self._road, seq, lane_p, s_p)
         else:
-            point = plan.pursuit_xy
+            point = offset_point(plan.pursuit_xy, float(st.x[e]), float(st.y[e]), dodge.offset_m)
         return pure_pursuit(
             float(st.x[e]),
             float(st.y[e]),

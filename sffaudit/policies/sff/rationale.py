@@ -5,7 +5,8 @@
 - `pair_terms`: gap and closing speed of that pair;
 - `pair_force`: the safety force on the ego and the constraint margin of that pair (torch
   gradient of the smooth potential, about 150 ms: only with `SffTuning.with_force`);
-- `rationale`: one line saying why, from the nominal, the choice and the binding pair.
+- `rationale`: one line saying why, from the nominal, the choice and the binding pair, and
+  where the ego steers when it dodges sideways (`dodge.dodge_text`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from sffaudit.log import ActorKind, ActorStates, LightState
 from sffaudit.policies.base import Observation
+from sffaudit.policies.sff.dodge import dodge_text
 from sffaudit.policies.sff.junction import HOLD_BOX, HOLD_REASONS
 from sffaudit.policies.sff.nominal import Nominal
 from sffaudit.sff import (
@@ -133,7 +135,23 @@ def rationale(
 ) -> str:
     """One line: what the nominal wanted (holding, stopping for a light, tracking a speed) and
     what the ego did instead and because of whom (`terms` with gap_m, closing_mps and
-    n_admissible; the cut-in terms when a ghost binds)."""
+    n_admissible; the cut-in terms when a ghost binds), then where it steers when it dodges
+    (`dodge.dodge_text` of the dodge terms)."""
+    line = _longitudinal(obs, nominal, a, row_b, rho_b, terms, max_brake_mps2, creeping)
+    return line + dodge_text(terms)
+
+
+def _longitudinal(
+    obs: Observation,
+    nominal: Nominal,
+    a: float,
+    row_b: int,
+    rho_b: float,
+    terms: Mapping[str, float],
+    max_brake_mps2: float,
+    creeping: bool,
+) -> str:
+    """The longitudinal part of `rationale`."""
     st, e = obs.states, obs.ego_index
     a_nom = nominal.accel_mps2
     if nominal.held:

@@ -88,6 +88,14 @@ class SffTuning:
     cross_escape_sin: float = 0.3
     """[escape] The same for a moving actor whose heading crosses the ego's with |sin| above
     this while the ego's front is already in its corridor (0: off)."""
+    dodge_brake_mps2: float = 1.0
+    """[dodge] [m/s^2] A step whose binding pair keeps rho > 0, or makes the ego brake more
+    than this below its nominal, probes the lateral safety force (< 0: the rule is off)."""
+    dodge_asym: float = 0.2
+    """[dodge] The ego dodges sideways only when the potentials at its two lateral poses
+    differ by at least this share of the potential it keeps (a symmetric force is not dodged)."""
+    dodge_hold_s: float = 1.5
+    """[dodge] [s] An in-lane dodge is held this long after the last step that asked for it."""
     light_caps_accel: bool = True
     """[escape] While the nominal stops for a red or yellow light no candidate exceeds it: no
     escape across the stop line from a car closing behind."""
@@ -95,6 +103,8 @@ class SffTuning:
     def __post_init__(self) -> None:
         if not 0.0 <= self.decay <= 1.0:
             raise ConfigError(f"sff policy: decay is {self.decay}; give a value in [0, 1].")
+        if not (self.dodge_asym >= 0.0 and self.dodge_hold_s >= 0.0):
+            raise ConfigError("sff policy: dodge_asym and dodge_hold_s must be >= 0.")
         if self.jerk_mps3 <= 0 or self.n_coarse < 2:
             raise ConfigError("sff policy: jerk_mps3 must be > 0 and n_coarse >= 2.")
 
