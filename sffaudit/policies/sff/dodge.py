@@ -23,6 +23,11 @@ that side lowers the potential (R_side < R_0):
 2. else within its lane, to the offset side * d: the pure-pursuit point moves sideways
    (`offset_point`), held for `dodge_hold_s` after the last step that asked for it, then the
    ego returns to the centre line.
+A symmetric force (a leader ahead: the claims along the lane return to its centre line within
+a few metres, so an in-lane shift hardly changes a potential met further ahead) shows no side;
+with `dodge_free_lane` (off by default) the ego then takes a neighbouring lane in which it has
+potential 0 with everyone (the same lane-change test; one on the route first), instead of
+braking in its own.
 Everything a dodge decides goes into the decision's terms (`Dodge.terms`) and its rationale.
 """
 
@@ -40,6 +45,8 @@ from sffaudit.log import ActorStates
 EDGE_ROOM_M = 0.15
 # [m] Least lateral distance of the probes (a lane with no room still shows the force's side).
 PROBE_MIN_M = 0.3
+# How a dodge found its way out (`Dodge.kind`, the term dodge_kind).
+DODGE_NONE, DODGE_IN_LANE, DODGE_LANE, DODGE_FREE_LANE = 0, 1, 2, 3
 
 
 class Dodge(NamedTuple):
@@ -52,6 +59,7 @@ class Dodge(NamedTuple):
     rho_m2s: float  # [m^2 s] R_0: the sum of the probed candidate's potentials
     rho_side_m2s: float  # [m^2 s] the same at the dodged pose (0 after a lane change test)
     probed: bool  # the potential was probed at the lateral poses on this step
+    kind: int  # DODGE_*: how the way out was found
 
     def terms(self) -> dict[str, float]:
         """The decision's terms of this dodge (every decision has them)."""
@@ -62,10 +70,11 @@ class Dodge(NamedTuple):
             "force_lat_m_s": float(self.force_lat_m_s),
             "rho_dodge_m2s": float(self.rho_side_m2s),
             "dodge_probed": float(self.probed),
+            "dodge_kind": float(self.kind),
         }
 
 
-NO_DODGE = Dodge(0, -1, 0.0, 0.0, 0.0, 0.0, False)
+NO_DODGE = Dodge(0, -1, 0.0, 0.0, 0.0, 0.0, False, DODGE_NONE)
 
 
 def wants_probe(
@@ -179,7 +188,7 @@ def dodge_step(
     e, t_s, rm = obs.ego_index, float(obs.t_s), obs.road_map
     r_chosen = float(rho_chosen.sum()) if rho_chosen.size else 0.0
     held = (
-        Dodge(memory.side, -1, memory.offset_m, 0.0, 0.0, 0.0, False)
+        Dodge(memory.side, -1, memory.offset_m, 0.0, 0.0, 0.0, False, DODGE_IN_LANE)
         if t_s < memory.until_s
         else NO_DODGE
     )
@@ -198,25 +207,34 @@ def dodge_step(
     r_left, r_right = probe(*args, shifts)
     force = -(r_left - r_right) / (2.0 * reach)
     side = choose_side(float(r_left), float(r_right), r_0, tuning.dodge_asym)
+    s_m, length = float(obs.lane_s_m[e]), float(rm.lane_length_m[lane])
+    can_change = rm.junction[lane] < 0 and 3.0 < s_m < length - 3.0
+
+    def free(nb: int) -> bool:
+        return nb >= 0 and can_change and rm.junction[nb] < 0 and lane_clear(nb)
+
     if side == 0:
+        if tuning.dodge_free_lane and r_0 > 0.0:  # symmetric: a free lane beside the ego
+            for nb in neighbours_by_route(rm, lane, obs.route_lanes):
+                if free(nb):
+                    way = 1 if nb == int(rm.left[lane]) else -1
+                    return Dodge(way, nb, 0.0, force, r_0, 0.0, True, DODGE_FREE_LANE), NO_MEMORY
         return held._replace(force_lat_m_s=force, rho_m2s=r_0, probed=True), memory
     nb = int(rm.left[lane] if side > 0 else rm.right[lane])
-    s_m, length = float(obs.lane_s_m[e]), float(rm.lane_length_m[lane])
-    if (
-        nb >= 0
-        and rm.junction[lane] < 0
-        and rm.junction[nb] < 0
-        and 3.0 < s_m < length - 3.0
-        and lane_clear(nb)
-    ):
-        dodge = Dodge(side, nb, 0.0, force, r_0, 0.0, True)
-        return dodge, DodgeMemory(0, 0.0, -math.inf)
+    if free(nb):
+        return Dodge(side, nb, 0.0, force, r_0, 0.0, True, DODGE_LANE), NO_MEMORY
     r_side = float(r_left if side > 0 else r_right)
     if room <= 0.0:  # no room within the lane: the force is recorded, nothing steers
         return held._replace(force_lat_m_s=force, rho_m2s=r_0, probed=True), memory
     offset = side * room
-    dodge = Dodge(side, -1, offset, force, r_0, r_side, True)
+    dodge = Dodge(side, -1, offset, force, r_0, r_side, True, DODGE_IN_LANE)
     return dodge, DodgeMemory(side, offset, t_s + tuning.dodge_hold_s)
+
+
+def neighbours_by_route(road_map: Any, lane: int, route: np.ndarray) -> list[int]:
+    """The same-direction neighbours of `lane` (left, then right), one on the route first."""
+    out = [int(n) for n in (road_map.left[lane], road_map.right[lane]) if n >= 0]
+    return sorted(out, key=lambda n: not bool(np.any(np.asarray(route) == n)))
 
 
 def dodge_text(terms: Mapping[str, float]) -> str:
@@ -232,6 +250,11 @@ def dodge_text(terms: Mapping[str, float]) -> str:
         else "held from the last threat"
     )
     lane = int(terms.get("dodge_lane", -1.0))
+    if lane >= 0 and terms.get("dodge_kind", 0.0) == DODGE_FREE_LANE:
+        return (
+            f"; steering {way} into lane {lane}, free (rho 0 with everyone there), instead "
+            "of braking in my own lane"
+        )
     if lane >= 0:
         return f"; steering {way} into lane {lane}, free (rho 0 with everyone there): {why}"
     return f"; steering {abs(terms['dodge_offset_m']):.2f} m {way} within the lane: {why}"
@@ -239,6 +262,10 @@ def dodge_text(terms: Mapping[str, float]) -> str:
 
 __all__ = [
     "NO_DODGE",
+    "DODGE_FREE_LANE",
+    "DODGE_IN_LANE",
+    "DODGE_LANE",
+    "DODGE_NONE",
     "NO_MEMORY",
     "Dodge",
     "DodgeMemory",
@@ -246,6 +273,7 @@ __all__ = [
     "dodge_step",
     "dodge_text",
     "lane_room_m",
+    "neighbours_by_route",
     "offset_point",
     "probe",
     "shifted",

@@ -96,6 +96,10 @@ class SffTuning:
     differ by at least this share of the potential it keeps (a symmetric force is not dodged)."""
     dodge_hold_s: float = 1.5
     """[dodge] [s] An in-lane dodge is held this long after the last step that asked for it."""
+    dodge_free_lane: bool = False
+    """[dodge] With a symmetric lateral force (a leader ahead), take a neighbouring lane in
+    which the ego has potential 0 with everyone instead of braking in its own (off: the change
+    starts only once the ego brakes, often too late to pass a stopped car)."""
     light_caps_accel: bool = True
     """[escape] While the nominal stops for a red or yellow light no candidate exceeds it: no
     escape across the stop line from a car closing behind."""
