@@ -42,7 +42,8 @@ def test_every_rationale_cites_the_decision(sff_log):
 @pytest.mark.parametrize("tamper", ["actor", "rho", "claim_without_binder"])
 def test_a_rationale_that_contradicts_its_decision_is_flagged(sff_log, tamper):
     d = sff_log.decisions.drop_duplicates("step").copy()
-    binding = np.flatnonzero((d["binding_actor"] >= 0).to_numpy() & (d["rho"] > 0.01).to_numpy())
+    # any positive potential (the dodge keeps them small in this run: max about 3e-6 m^2 s)
+    binding = np.flatnonzero((d["binding_actor"] >= 0).to_numpy() & (d["rho"] > 0.0).to_numpy())
     k = int(binding[0])
     if tamper == "actor":
         d.iloc[k, d.columns.get_loc("binding_actor")] = int(d["binding_actor"].iloc[k]) + 1
