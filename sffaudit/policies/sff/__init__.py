@@ -12,7 +12,10 @@ Every step (`policy.SffPolicy.decide`):
    nominal, else the least rise. The expanded claim makes the constraint bind early, so
    slowing is early and gentle;
 4. lateral: pure pursuit of the route's centre line; a lane change the route needs starts only
-   when the potential of the ego placed in the target lane is zero;
+   when the potential of the ego placed in the target lane is zero; where the lateral safety
+   force shows a way out (the potential probed at the ego shifted left and right in its lane),
+   the ego steers within its lane or into a neighbouring lane where its potential is zero
+   (`dodge`);
 5. the decision records nominal and final control, the binding actor, the exact rho with it
    (the value the audit recomputes from the log with `self.params`), the terms and a one-line
    rationale; the safety force and constraint margin only with `with_force=True`.
@@ -31,6 +34,7 @@ field by field on `tuning.SffTuning`):
 | select | `select` | candidate grid, pair targets, rise, the choice, the binding pair |
 | creep | `creep` | a bounded creep past stopped actors against deadlock |
 | lateral | `lateral` | pursuit point on the lane, pure pursuit, lane-change pose |
+| dodge | `dodge` | the lateral safety force: steer within the lane or into a free lane |
 | rationale | `rationale` | binding actor, gap and closing speed, force, the one-line why |
 
 `policy` composes them; `tables` holds the kernels' named inputs (`RoadTables`, `Actors`,
