@@ -12,7 +12,7 @@ from test_sff import _place  # the same placement helper
 from test_sff_cutin import _drive, _two_lane_road
 
 from sffaudit.errors import ConfigError
-from sffaudit.log import ActorFlag
+from sffaudit.log import ActorFlag, EventKind
 from sffaudit.policies.sff import SffPolicy
 from sffaudit.policies.sff.dodge import (
     DODGE_FREE_LANE,
@@ -27,6 +27,7 @@ from simulator.config import ScenarioConfig
 from simulator.world import World
 
 EGO, NPC = 0, 1
+COLLISION = EventKind.COLLISION
 
 
 def test_the_side_is_the_lower_potential_only_when_the_force_is_asymmetric():
@@ -92,9 +93,15 @@ def test_the_ego_steers_away_from_a_car_drifting_over_the_line_within_its_lane()
     runs = {}
     for name, params in (("on", {}), ("off", {"dodge_brake_mps2": -1.0})):
         w, obs = _drift_world()
-        decisions, hit = _drive(w, SffPolicy(**params), obs, 60)
-        assert hit is None
-        runs[name] = (decisions, float(w.d[EGO]))
+        pol, decisions, offsets_m, speeds = SffPolicy(**params), [], [], []
+        for _ in range(120):
+            decisions.append(pol.decide(obs))
+            res = w.step(decisions[-1].accel_mps2, decisions[-1].steer_rad)
+            obs = res.observation
+            assert not any(EGO in (e.actor, e.other) for e in res.events if e.kind == COLLISION)
+            offsets_m.append(float(w.d[EGO]))
+            speeds.append(float(w.speed[EGO]))
+        runs[name] = (decisions, max(offsets_m), offsets_m[-1], speeds)
     on, off = runs["on"][0], runs["off"][0]
     assert all(d.terms["dodge_side"] == 0.0 for d in off)
     dodged = [d for d in on if d.terms["dodge_probed"] > 0 and d.terms["dodge_side"] != 0]
@@ -107,8 +114,12 @@ def test_the_ego_steers_away_from_a_car_drifting_over_the_line_within_its_lane()
     assert "within the lane: the lateral safety force points left" in dodged[0].rationale
     assert max(d.steer_rad for d in on[:10]) > 0.01  # steers left at once
     assert max(abs(d.steer_rad) for d in off[:10]) < 1e-3
-    # the ego ends up left of its centre line, not beyond the lane's room
-    assert 0.3 < runs["on"][1] <= lane_room_m(3.5, 1.9) + 0.1
+    # the ego moves left of its centre line, not beyond the lane's room, keeps to it while
+    # slower than dodge_min_mps (it brakes almost to a stop here) and returns to the centre
+    assert 0.1 < runs["on"][1] <= lane_room_m(3.5, 1.9) + 0.1
+    assert abs(runs["on"][2]) < 0.1 < runs["on"][1]
+    slow = [d for d, v in zip(on[1:], runs["on"][3][:-1], strict=True) if v < 3.0]
+    assert slow and all(d.terms["dodge_side"] == 0.0 for d in slow)
     clear_on = next(k for k, d in enumerate(on) if d.rho == 0.0)
     clear_off = next(k for k, d in enumerate(off) if d.rho == 0.0)
     assert clear_on < clear_off

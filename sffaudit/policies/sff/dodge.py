@@ -5,7 +5,8 @@ from the side (a cut-in ghost, a car drifting over the line, a crossing car) the
 choice alone can only brake. The safety force F = -d rho / d x_A also has a lateral component:
 where the potential falls when the ego stands further left (or right), that side is the way out.
 
-On a step where a pair binds and the chosen acceleration still leaves rho > 0, or brakes
+While the ego drives at least `dodge_min_mps` (slower, it keeps to its centre line), on a
+step where a pair binds and the chosen acceleration still leaves rho > 0, or brakes
 more than `dodge_brake_mps2` below the nominal (`wants_probe`), the policy probes the
 potential at two lateral poses of the ego, at the lane offsets +d and -d (d: the room to the
 lane edge, `lane_room_m`, at least PROBE_MIN_M), against the same rows (ghosts included):
@@ -183,10 +184,12 @@ def dodge_step(
     included) whose chosen candidate (holding a_mps2) and nominal one (a_nom_mps2) [m/s^2]
     have the potentials rho_chosen and rho_nominal (M,) [m^2 s] with rows[1:] (column
     `binding` binds, -1 none); tuning: `SffTuning` (dodge_brake_mps2, dodge_asym,
-    dodge_hold_s); lane_clear(lane): whether the ego placed in that neighbouring lane has
-    potential 0 with everyone."""
+    dodge_min_mps, dodge_hold_s); lane_clear(lane): whether the ego placed in that
+    neighbouring lane has potential 0 with everyone."""
     e, t_s, rm = obs.ego_index, float(obs.t_s), obs.road_map
     r_chosen = float(rho_chosen.sum()) if rho_chosen.size else 0.0
+    if float(st.speed[e]) < tuning.dodge_min_mps:  # too slow to dodge: back to the centre
+        return NO_DODGE, NO_MEMORY
     held = (
         Dodge(memory.side, -1, memory.offset_m, 0.0, 0.0, 0.0, False, DODGE_IN_LANE)
         if t_s < memory.until_s

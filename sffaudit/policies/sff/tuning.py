@@ -94,6 +94,11 @@ class SffTuning:
     dodge_asym: float = 0.2
     """[dodge] The ego dodges sideways only when the potentials at its two lateral poses
     differ by at least this share of the potential it keeps (a symmetric force is not dodged)."""
+    dodge_min_mps: float = 3.0
+    """[dodge] [m/s] The ego dodges only while at least this fast; slower, a held in-lane dodge
+    is dropped (the ego returns to its centre line): a lane change under braking near
+    standstill straddles the lanes, and an offset kept while stopping leaves the ego stopped
+    close to the next lane's traffic."""
     dodge_hold_s: float = 1.5
     """[dodge] [s] An in-lane dodge is held this long after the last step that asked for it."""
     dodge_free_lane: bool = False
