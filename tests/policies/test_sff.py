@@ -271,7 +271,8 @@ def test_record_and_recorded_rho_matches_replay(tmp_path):
     from sffaudit.record import record_run
 
     out = tmp_path / "sff.mcap"
-    summary = record_run(out, policy="sff", aggression="high", seed=0, steps=400)
+    # seed 3: in the calibrated town the first 400 steps of seeds 0-2 wait at red lights alone
+    summary = record_run(out, policy="sff", aggression="high", seed=3, steps=400)
     assert summary.steps >= 1
     log = read(out)
     params = log.meta.policy_params
