@@ -46,6 +46,10 @@ class AvoidConfig:
     window_s: float = 10.0
     post_s: float = 3.0
     steer_blend_m: float = 8.0
+    max_collisions: int = 64
+    """At most this many collisions of a log are analysed (about 0.13 s each on a 5000-step,
+    51-actor log): those of the ego first, then by step. A real drive has a handful; the rest
+    of a pile-up keep an empty `avoidability` and say so in their verdict."""
 
 
 def _alive_from(series: StateSeries, col: int, row: int) -> int:
@@ -199,14 +203,24 @@ def avoidability(
     sff: SffConfig,
     dt_s: float,
     config: AvoidConfig | None = None,
+    ego_id: int = -1,
 ) -> list[Collision]:
     """Each collision with `avoidability` filled in for both vehicles and both responses;
-    `at_other_violation` uses the other's `violation_*.first_step` (blame's columns)."""
+    `at_other_violation` uses the other's `violation_*.first_step` (blame's columns). At most
+    `config.max_collisions` are analysed, those of `ego_id` (-1: none) first."""
     config = config or AvoidConfig()
     window = int(round(config.window_s / dt_s))
     post = int(round(config.post_s / dt_s))
+    order = sorted(range(len(collisions)), key=lambda i: (
+        ego_id not in (collisions[i].a_id, collisions[i].b_id), collisions[i].row))
+    chosen = set(order[: max(config.max_collisions, 0)])
     out = []
-    for c in collisions:
+    for i, c in enumerate(collisions):
+        if i not in chosen:
+            out.append(dataclasses.replace(c, verdict=c.verdict[:-1] + (
+                f"; avoidability not analysed (only {config.max_collisions} collisions per log "
+                "are).")))
+            continue
         found = []
         for me, other, other_violation in (
             (c.a_id, c.b_id, c.violation_b), (c.b_id, c.a_id, c.violation_a)

@@ -9,10 +9,16 @@ import numpy as np
 import pandas as pd
 
 from sffaudit.audit.geometry import contact_onsets, detect_contacts
+from sffaudit.errors import LogFormatError
 from sffaudit.log.findings import Collision
 from sffaudit.log.types import StateSeries
 
 IMPACT_ROWS = 1  # the impact depth is the deepest overlap of an episode's first 1 + this rows
+MAX_CONTACT_EPISODES = 10_000
+"""At most this many pair contact episodes per log. A real drive has a handful (a 5000-step
+benchmark run ends at the ego's first collision; the SUMO fixture has 7); tens of thousands are
+vehicles stacked on each other (1,000 on one spot are 499,500 episodes), which a per-collision
+blame and avoidability cannot audit in bounded time: such a log is refused."""
 
 
 def find_collisions(
@@ -33,10 +39,16 @@ def find_collisions(
     impact, not of the bodies passing through each other afterwards (SUMO with
     `--collision.action warn` lets them drive on). Touching without penetration beyond
     `min_penetration_m` anywhere in its episode (grazing corners) is not a collision unless the
-    log reports one there.
+    log reports one there. More than `MAX_CONTACT_EPISODES` episodes: `LogFormatError`.
     """
     contacts = detect_contacts(series, 0.0)
     onsets = contact_onsets(contacts)
+    if len(onsets["row"]) > MAX_CONTACT_EPISODES:
+        raise LogFormatError(
+            f"{len(onsets['row']):,} vehicle contact episodes (more than "
+            f"{MAX_CONTACT_EPISODES:,}): vehicles overlap en masse, not a drive the audit can "
+            "judge collision by collision"
+        )
     depth = _impact_depth(series, contacts, onsets, IMPACT_ROWS)
     # pair -> [row, step, penetration_m, source, last_step, deepest_m] of each contact episode
     found: dict[tuple[int, int], list[list[Any]]] = {}

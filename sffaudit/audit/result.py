@@ -33,7 +33,8 @@ class AuditConfig:
     rise_tol_m2s * (1 + rho) (`sff_replay.mark_violations`). sff_integration: "exact"
     (continuous time, the default) or "grid" (slice sum, a fast approximation).
     avoid_window_s [s]: how far before each contact the avoidability analysis tries start steps
-    (`sffaudit.audit.avoid`).
+    (`sffaudit.audit.avoid`); avoid_max_collisions: at most this many collisions of a log are
+    analysed, the ego's first (`AvoidConfig.max_collisions`).
     """
 
     claimed_sets: str = "procedure"
@@ -49,6 +50,7 @@ class AuditConfig:
     rise_tol_m2s: float = 1e-6
     sff_integration: str = "exact"
     avoid_window_s: float = 10.0
+    avoid_max_collisions: int = 64
 
     def __post_init__(self) -> None:
         if self.claimed_sets not in ("procedure", "predictor"):
@@ -57,8 +59,10 @@ class AuditConfig:
             )
         if self.claimed_sets == "predictor" and not self.predictor_path:
             raise ConfigError("--claimed-sets predictor needs --predictor PATH to a checkpoint.")
-        if self.blame_window_s <= 0 or self.top_k < 0 or not self.avoid_window_s > 0:
-            raise ConfigError("blame_window_s and avoid_window_s must be > 0 and top_k >= 0.")
+        if (self.blame_window_s <= 0 or self.top_k < 0 or not self.avoid_window_s > 0
+                or self.avoid_max_collisions < 0):
+            raise ConfigError("blame_window_s and avoid_window_s must be > 0, top_k and "
+                              "avoid_max_collisions >= 0.")
 
 
 @dataclass(frozen=True)

@@ -147,6 +147,15 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     ego_col = series.column(ego_id) if ego_id >= 0 else -1
     if ego_col < 0:
         ego_id = -1
+    # Collisions first: a pile-up the audit cannot judge one by one is refused before the
+    # SFF stage (its time is counted with blame's, under "collisions_blame").
+    t_found = time.perf_counter()
+    try:
+        collisions = find_collisions(series, log.events)
+    except LogFormatError as exc:
+        raise LogFormatError(f"{log.path}: {exc}") from None
+    t = time.perf_counter()
+    t_found = t - t_found
     sff_config = sff_config_for(config)
     if config.claimed_sets == "predictor":
         from sffaudit.audit.predictor_claims import recompute_pairs_predictor
@@ -195,7 +204,6 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     lap("rss")
     steps = pd.concat([steps, _decision_columns(log)], axis=1)
     events = _log_events(log)
-    collisions = find_collisions(series, log.events)
     collisions = blame(
         series,
         collisions,
@@ -207,9 +215,11 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         right_of_way=RightOfWay.from_log(log.road_map, log.light_ids, log.lights),
     )
     lap("collisions_blame")
+    timings["collisions_blame"] += t_found
     collisions = avoidability(
         series, log.road_map, log.meta.specs, collisions, sff_config, log.dt_s,
-        AvoidConfig(window_s=config.avoid_window_s),
+        AvoidConfig(window_s=config.avoid_window_s, max_collisions=config.avoid_max_collisions),
+        ego_id=ego_id,
     )
     lap("avoidability")
     triggers = detect_triggers(

@@ -189,3 +189,21 @@ def test_stacked_actors_audit_in_bounded_time() -> None:
     last = err.strip().splitlines()[-1].split()
     assert int(last[1]) == 300 * 51 * 50 // 2, last  # every pair-step has rho > 0
     assert float(last[-1]) <= STACKED_AUDIT_MAX_S, last
+
+
+def test_pile_up_refused_before_the_sff_stage(tmp_path: Path) -> None:
+    """1,000 cars on one spot (499,500 contact episodes, more than MAX_CONTACT_EPISODES): the
+    CLI refuses the log in one line naming it, exit 2, without a traceback, in bounded time."""
+    path = tmp_path / "pile_up.mcap"
+    path.write_bytes(_hostile.stacked(n_steps=2, n_actors=1000))
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [PYTHON, "-m", "sffaudit.cli", "audit", str(path), "-o", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )
+    wall_s = time.perf_counter() - t0
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and "499,500" in lines[0], proc.stderr
+    assert not (tmp_path / "out").exists()
+    assert wall_s < 60.0, wall_s  # about 8 s here, most of it start-up and contact detection
