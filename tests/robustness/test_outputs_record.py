@@ -45,8 +45,8 @@ def tripped(self, *a, **k):
                 os.kill(os.getpid(), sig)
     return original(self, *a, **k)
 setattr(mcap_fast.McapWriter, method, tripped)
-# classic: the message counts below were chosen in that town; in the calibrated town the
-# trip of test_ctrl_c_inside_a_step at message 172 ends with exit 0, not 130 (open question)
+# classic: the message counts below were chosen in that town (in the calibrated town the trips
+# at messages 172 and 371 also exit 130: 6 of 6 tries on the final code of stop 26)
 main(["record", "-o", out, "--steps", steps, "--npcs", "8", "--town", "classic", "--force"])
 """
 
