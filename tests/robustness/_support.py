@@ -30,6 +30,7 @@ from sffaudit.errors import SffauditError
 from sffaudit.log import SCHEMA_VERSION, ActorFlag, ActorStates, Decision, RoadMap, RunMeta
 from sffaudit.log.types import TrafficLights
 from sffaudit.log.writer import RunWriter
+from tests.log.conftest import DT_S, SEDAN_SPEC  # the shared sedan of the synthetic logs
 
 ROOT = Path(__file__).resolve().parents[2]
 PYTHON = sys.executable
@@ -37,18 +38,6 @@ PYTHON = sys.executable
 # second; only an unbounded loop (a length or count taken from the damaged bytes) gets near this.
 MAX_WALL_S = 60.0
 MAX_PEAK_MB = 200.0  # traced peak of one reader call on a file that declares a huge length
-DT_S = 0.05
-SEDAN_SPEC = {
-    "kind": 0,
-    "name": "sedan",
-    "length_m": 4.5,
-    "width_m": 1.9,
-    "wheelbase_m": 2.7,
-    "max_accel_mps2": 3.0,
-    "comfort_brake_mps2": 3.0,
-    "max_brake_mps2": 8.0,
-    "max_steer_rad": 0.6,
-}
 
 FUZZ = settings(
     derandomize=True,
