@@ -3,8 +3,9 @@ evaluation, and claimed sets from its predicted modes.
 
 Entry points for the CLI: `train_from_recordings(paths, out_path, *, epochs, seed, max_minutes)`
 and `evaluate_recordings(checkpoint, paths)`. `sffaudit.predictor.claims` (claims from the
-predicted modes; `PredictorClaims` / `predictor_rho_for_accels`, the SFF policy's per-step
-fast path) and `sffaudit.predictor.modes` (the batched numpy rollout core shared with
+predicted modes; `predictor_rho_for_accels`), `sffaudit.predictor.online` (`PredictorClaims`,
+the SFF policy's per-step claim source with its prediction cache) and
+`sffaudit.predictor.modes` (the batched numpy rollout core shared with
 `sffaudit.audit.predictor_claims`) need `sffaudit.sff` and are imported on their own, not
 here. `python -m sffaudit.bench.reproduce_predictor OUT_DIR` remakes the shipped `predictor.pt`.
 """

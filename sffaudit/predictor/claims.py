@@ -7,31 +7,32 @@ mode): the actor's claimed set is the union of its mode rows' footprints (box pl
 margin). Consumers aggregate a pair's potential over the mode rows of two different actors
 (`ModeClaims.actor_row` tells whose a row is; rows of one actor never form a pair).
 After the predicted horizon the last pose is held as long as SFF's tail claims a stopped actor.
+`predictor_rho_for_accels` / `learned_rows_rho`: the ego's potential against the calibrated
+claims (`envelope`) of its neighbours, one numba call (`kernel.learned_rho_rows`); the policy's
+per-step source with its prediction cache is `sffaudit.predictor.online.PredictorClaims`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorStates, LightState
-from sffaudit.predictor.checkpoint import load_checkpoint
-from sffaudit.predictor.envelope import DEFAULT_Q_MPS, mode_progress, shift_progress
+from sffaudit.predictor.envelope import DEFAULT_Q_MPS, mode_progress
 from sffaudit.predictor.features import KindTable, state_features
-from sffaudit.predictor.kernel import EnvelopeInputs, learned_rho
+from sffaudit.predictor.kernel import EnvelopeInputs, LearnedRows, learned_rho_rows
 from sffaudit.predictor.model import ClaimPredictor, headings, rollout
 from sffaudit.predictor.modes import infer, stopped_after_s
 from sffaudit.predictor.raster import RasterConfig, StaticLayers, build_static_layers
 from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
-from sffaudit.sff.kernels.claims import RowInputs, lane_args
+from sffaudit.sff.fast import state_columns
+from sffaudit.sff.kernels.claims import lane_args
 from sffaudit.sff.kernels.ego_rho import slice_grid
 from sffaudit.sff.lanes import LaneTable
 from sffaudit.sff.procedure import _route_path, build_rows
@@ -180,27 +181,18 @@ def predictor_rho_for_accels(
     ahead and at red stop lines, braking to a stop at the actor's brake_mps2 after the
     horizon, along its lane), the largest over the actor's claim rows.
     0 for the ego's column and actors out of reach. brake_mps2 (N,) [m/s^2]; reaction_s (N,)
-    or scalar [s]; static: the checkpoint's `StaticLayers` of `road_map`; kinds: per-kind
-    table (wheelbases feed the yaw-rate feature); lights (G,) states of light_ids (G,);
-    predicted: (progress (N, M, H) [m], prob (N, M)) if already inferred (rows of `states`;
-    only the nearby ones are read), else one raster + CNN pass over the nearby actors."""
+    or scalar [s] (the ego's is read); static: the checkpoint's `StaticLayers` of `road_map`;
+    kinds: per-kind table (wheelbases feed the yaw-rate feature); lights (G,) states of
+    light_ids (G,); predicted: (progress (N, M, H) [m], prob (N, M)) if already inferred
+    (rows of `states`; only the nearby ones are read), else one raster + CNN pass over the
+    nearby actors."""
     acc = np.ascontiguousarray(accels_mps2, dtype=np.float64).reshape(-1)
-    n, c = states.n, acc.shape[0]
-    out = np.zeros((c, n))
-    dx, dy = states.x - states.x[ego_row], states.y - states.y[ego_row]
-    near = np.flatnonzero(dx * dx + dy * dy <= config.prune_radius_m**2)
-    near = near[near != ego_row]
-    if near.shape[0] == 0 or c == 0:
+    n = states.n
+    out = np.zeros((acc.shape[0], n))
+    near = nearby(states, ego_row, np.arange(n), config.prune_radius_m)
+    if near.shape[0] == 0 or acc.shape[0] == 0:
         return out
     kinds = kinds or KindTable.from_specs(None)
-    dt_lab = model.config.label_dt_s
-    brake = np.broadcast_to(np.asarray(brake_mps2, dtype=np.float64), (n,))
-    react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
-                                       dtype=np.float64), (n,))
-    along = config.procedure == "brake-along-lane" and lanes is not None
-    # the others' frames along their lanes, then the ego (its braking procedure) last
-    sel = np.append(near, ego_row)
-    ri = _row_inputs(states, sel, lanes, config, along, ego_path, brake, react)
     if predicted is None:
         crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
         feats = state_features(
@@ -209,56 +201,58 @@ def predictor_rho_for_accels(
             road_map, kinds,
         )
         accel, prob = infer(model, crops, feats)
-        progress = mode_progress(accel, states.speed[near], dt_lab)
+        progress = mode_progress(accel, states.speed[near], model.config.label_dt_s)
     else:
         progress, prob = predicted[0][near], predicted[1][near]
+    react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
+                                       dtype=np.float64), (n,))
+    brake = np.broadcast_to(np.asarray(brake_mps2, dtype=np.float64), (n,))
     env = EnvelopeInputs(
         np.ascontiguousarray(progress, dtype=np.float64), np.ascontiguousarray(prob, np.float64),
         np.ascontiguousarray(states.length[near], dtype=np.float64),
         np.ascontiguousarray(kinds.brake_for(states.kind[near]), dtype=np.float64), float(q_mps),
-        dt_lab,
-        road_map.stop_lane.astype(np.int64), road_map.stop_s.astype(np.float64),
-        stop_light_states(road_map, lights, light_ids),
+        model.config.label_dt_s, road_map.stop_lane.astype(np.int64),
+        road_map.stop_s.astype(np.float64), stop_light_states(road_map, lights, light_ids),
     )
-    out[:, near] = learned_rho(ri, lane_args(lanes), env, acc, float(t0_s), slice_grid(config))
+    out[:, near] = learned_rows_rho(states, near, ego_row, lanes, config, brake,
+                                    float(react[ego_row]), ego_path, env, acc, float(t0_s))
     return out
 
 
-def _row_inputs(states: ActorStates, sel: np.ndarray, lanes: LaneTable | None,
-                config: SffConfig, ego_along: bool, ego_path: np.ndarray | None,
-                brake: np.ndarray, react: np.ndarray) -> RowInputs:
-    """`rows_core` inputs of the rows `sel` (M,) of `states`, the ego last: the others along
-    their lanes (projected when off the table) at their procedure brake, no reaction; the ego
-    along its route (`ego_path`) when ego_along (brake-along-lane), with its reaction time."""
-    m = sel.shape[0]
+def nearby(states: ActorStates, ego_row: int, rows: np.ndarray, radius_m: float) -> np.ndarray:
+    """Positions (K,) in `rows` (R,) of the rows other than ego_row within radius_m [m] of
+    the ego."""
+    dx, dy = states.x[rows] - states.x[ego_row], states.y[rows] - states.y[ego_row]
+    return np.flatnonzero((dx * dx + dy * dy <= radius_m**2) & (rows != ego_row))
+
+
+def learned_rows_rho(states: ActorStates, near: np.ndarray, ego_row: int,
+                     lanes: LaneTable | None, config: SffConfig, brake: np.ndarray,
+                     ego_reaction_s: float, ego_path: np.ndarray | None,
+                     env: EnvelopeInputs, accels: np.ndarray, t0_s: float) -> np.ndarray:
+    """rho (C, K) [m^2 s] of the ego (row ego_row of `states`) against the claims `env` of
+    the K rows `near`: `kernel.learned_rho_rows` on the state columns, the ego braking along
+    its lane (`ego_path`, brake-along-lane) with reaction ego_reaction_s [s]; brake (N,)
+    [m/s^2] every row's procedure brake. Rows off the lane table are projected first (as
+    `procedure.build_rows` does; rare)."""
+    sel = np.append(near, ego_row)
     lane = states.lane[sel].astype(np.int64)
-    along = np.full(m, lanes is not None)
-    along[-1] = ego_along
+    ego_along = config.procedure == "brake-along-lane" and lanes is not None
     n_path = 1 if lanes is None else lanes.chain.shape[1]
-    path_lanes = np.full((m, n_path), -1, dtype=np.int64)
+    route = np.full(n_path, -1, dtype=np.int64)
     if lanes is not None:
-        bad = along & ((lane < 0) | (lane >= lanes.n_lanes))
-        if np.any(bad):  # rare: project like `procedure.build_rows`
+        bad = (lane < 0) | (lane >= lanes.n_lanes)
+        bad[-1] &= ego_along
+        if np.any(bad):
             xy = np.stack([states.x[sel][bad], states.y[sel][bad]], 1)
             lane[bad] = lanes.road_map.project(xy, states.yaw[sel][bad])[0]
-        along &= lane >= 0
-        lane = np.where(along, lane, 0)
-        path_lanes = np.where(along[:, None], lanes.chain[lane], -1)
-        if ego_path is not None and along[-1]:
-            path_lanes[-1] = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
-    else:
-        lane = np.zeros(m, dtype=np.int64)
-    a = np.zeros(m)
-    rt = np.zeros(m)
-    rt[-1] = react[sel[-1]]
-    f64 = [np.ascontiguousarray(q[sel], dtype=np.float64)
-           for q in (states.x, states.y, states.yaw)]
-    return RowInputs(
-        *f64, np.maximum(states.speed[sel], 0.0).astype(np.float64), a, lane, along, path_lanes,
-        rt, np.ascontiguousarray(brake[sel], dtype=np.float64),
-        (0.5 * states.length[sel] + config.margin_m).astype(np.float64),
-        (0.5 * states.width[sel] + config.margin_m).astype(np.float64),
-    )
+        if ego_path is not None and ego_along and lane[-1] >= 0:
+            route = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
+    rows = LearnedRows(sel.astype(np.int64), lane, np.ascontiguousarray(brake[sel]),
+                       float(ego_reaction_s), ego_along, route,
+                       ego_path is not None and ego_along)
+    return learned_rho_rows(rows, state_columns(states), lane_args(lanes), env, accels,
+                            float(t0_s), slice_grid(config))
 
 
 def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
@@ -272,112 +266,3 @@ def stop_light_states(road_map: RoadMap, lights: np.ndarray | None,
     table = np.full(max(int(ids.max()), int(sig.max())) + 1, int(LightState.OFF), np.int64)
     table[ids] = np.asarray(lights, dtype=np.int64)
     return np.where(sig >= 0, table[np.maximum(sig, 0)], out)
-
-
-class PredictionCache(NamedTuple):
-    """The latest prediction of each actor: ids (A,) sorted, t_s (A,) [s] when it was
-    inferred, progress (A, M, H) [m] and prob (A, M) as inferred then."""
-
-    ids: np.ndarray
-    t_s: np.ndarray
-    progress: np.ndarray
-    prob: np.ndarray
-
-
-def _merge(cache: PredictionCache | None, ids: np.ndarray, t_s: float, progress: np.ndarray,
-           prob: np.ndarray) -> PredictionCache:
-    """`cache` with the fresh predictions of `ids` (B,) at t_s [s] replacing their old ones."""
-    t = np.full(ids.shape[0], t_s)
-    if cache is not None:
-        keep = ~np.isin(cache.ids, ids)
-        ids = np.concatenate([cache.ids[keep], ids])
-        t = np.concatenate([cache.t_s[keep], t])
-        progress = np.concatenate([cache.progress[keep], progress])
-        prob = np.concatenate([cache.prob[keep], prob])
-    order = np.argsort(ids, kind="stable")
-    return PredictionCache(ids[order], t[order], progress[order], prob[order])
-
-
-class PredictorClaims:
-    """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
-
-    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None, infer_every_s=0.2)` loads
-    the checkpoint (weights only), its calibrated widening `q_mps` (info `claims.q_mps` of the
-    .json, written by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the
-    map's raster layers once; `rho_for_accels` has the signature of
-    `sffaudit.sff.ego_rho_for_accels` (plus optional lights) and returns (C, N) rho.
-    Inference: one batched raster + CNN pass over every nearby actor whenever one of them has
-    no prediction younger than infer_every_s [s] (a new actor, or every infer_every_s); the
-    predictions are kept per actor id (`PredictionCache`), and in between each actor's
-    predicted progress is re-based to its own elapsed time (`shift_progress`), while envelope,
-    caps, stop and lane poses are rebuilt from the current states every call (the policy's
-    candidates, its junction gate, creep and lane-change checks all read the same cache).
-    infer_every_s = 0 infers at every call."""
-
-    __slots__ = ("_cache", "infer_every_s", "kinds", "model", "q_mps", "road_map", "static")
-
-    def __init__(self, checkpoint_path: str, road_map: RoadMap,
-                 vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None,
-                 infer_every_s: float = 0.2) -> None:
-        self.model, raster, info = load_checkpoint(checkpoint_path)
-        self.q_mps = float(info.get("claims", {}).get("q_mps", DEFAULT_Q_MPS))
-        self.road_map = road_map
-        self.static = build_static_layers(road_map, raster)
-        self.kinds = KindTable.from_specs(vehicle_specs)
-        self.infer_every_s = float(infer_every_s)
-        self._cache: PredictionCache | None = None
-
-    def _predicted(self, states: ActorStates, near: np.ndarray, t0_s: float,
-                   lights: np.ndarray | None, light_ids: np.ndarray | None
-                   ) -> tuple[np.ndarray, np.ndarray]:
-        """(progress (N, M, H) [m], prob (N, M)) for the rows `near` of `states` (others 0)."""
-        cfg = self.model.config
-        n = states.n
-        progress = np.zeros((n, cfg.n_modes, cfg.horizon))
-        prob = np.zeros((n, cfg.n_modes))
-        if near.shape[0] == 0:
-            return progress, prob
-        ids = states.id[near]
-        c = self._cache
-        if c is not None and t0_s < c.t_s.max(initial=-np.inf) - 1e-9:
-            c = None  # time went back: a new run
-        if c is not None:
-            at = np.minimum(np.searchsorted(c.ids, ids), c.ids.shape[0] - 1)
-            known = c.ids[at] == ids
-            age = np.where(known, t0_s - c.t_s[at], np.inf)
-        if c is None or np.any(age >= self.infer_every_s - 1e-9):
-            # one batch over every nearby actor (a call costs about the same for 1 or 10),
-            # merged into the cache: actors out of this call keep their predictions
-            crops = rasterize_states(self.static, states, rows=near, lights=lights,
-                                     light_ids=light_ids)
-            feats = state_features(
-                states.kind[near], states.speed[near], states.accel[near], states.steer[near],
-                states.length[near], states.width[near], states.lane[near],
-                states.flags[near], self.road_map, self.kinds,
-            )
-            accel, p_near = infer(self.model, crops, feats)
-            prog_near = mode_progress(accel, states.speed[near], cfg.label_dt_s)
-            self._cache = _merge(c, ids, float(t0_s), prog_near, p_near)
-        else:
-            prog_near = shift_progress(c.progress[at], age, cfg.label_dt_s)
-            p_near = c.prob[at]
-        progress[near], prob[near] = prog_near, p_near
-        return progress, prob
-
-    def rho_for_accels(
-        self, states: ActorStates, lanes: LaneTable | None, config: SffConfig, *,
-        ego_row: int, accels_mps2: np.ndarray, brake_mps2: np.ndarray, t0_s: float,
-        reaction_s: np.ndarray | float | None = None, ego_path: np.ndarray | None = None,
-        lights: np.ndarray | None = None, light_ids: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """(C, N) rho [m^2 s]; see `predictor_rho_for_accels`."""
-        dx, dy = states.x - states.x[ego_row], states.y - states.y[ego_row]
-        near = np.flatnonzero(dx * dx + dy * dy <= config.prune_radius_m**2)
-        near = near[near != ego_row]
-        predicted = self._predicted(states, near, float(t0_s), lights, light_ids)
-        return predictor_rho_for_accels(
-            states, lanes, config, ego_row=ego_row, accels_mps2=accels_mps2,
-            brake_mps2=brake_mps2, t0_s=t0_s, reaction_s=reaction_s, ego_path=ego_path,
-            model=self.model, static=self.static, road_map=self.road_map, kinds=self.kinds,
-            lights=lights, light_ids=light_ids, q_mps=self.q_mps, predicted=predicted,
-        )

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from sffaudit.predictor.envelope import (
+    LEADER_LAT_M,
     brake_floor,
     edge_profiles,
     envelope,
@@ -42,7 +43,7 @@ from sffaudit.sff.kernels.claims import (
     row_pose,
     rows_core,
 )
-from sffaudit.sff.kernels.ego_rho import SliceGrid
+from sffaudit.sff.kernels.ego_rho import SliceGrid, StateColumns
 from sffaudit.sff.kernels.geometry import distance, stop_time
 from sffaudit.sff.kernels.overlap import sum_overlap
 from sffaudit.sff.kernels.pairs import EPS_T
@@ -67,6 +68,22 @@ class EnvelopeInputs(NamedTuple):
     stop_light: np.ndarray
 
 
+class LearnedRows(NamedTuple):
+    """The M rows of `learned_rho_rows`, the ego last: sel (M,) int64 rows of the state
+    columns; lane (M,) int64 their frame lanes (projected where the table had none, -1 for
+    none); brake (M,) [m/s^2] their procedure brake; ego_reaction_s [s]; ego_along: the ego
+    brakes along its lanes (brake-along-lane); ego_route (P,) int64 the ego's path lanes when
+    has_route, else the default chain of its lane."""
+
+    sel: np.ndarray
+    lane: np.ndarray
+    brake: np.ndarray
+    ego_reaction_s: float
+    ego_along: bool
+    ego_route: np.ndarray
+    has_route: bool
+
+
 class ClaimProfiles(NamedTuple):
     """R learned claim rows: sigma (R, K) float64 progress [m] along the owner's path at the
     slice times; owner (R,) int64 the actor row of each claim row; stop_after_s (R,) time
@@ -80,20 +97,63 @@ class ClaimProfiles(NamedTuple):
 
 
 @njit(cache=True)
-def _claim_profiles(ri: RowInputs, fr: RowFrames, env: EnvelopeInputs, taus: np.ndarray
-                    ) -> ClaimProfiles:
-    """The calibrated claim rows of the K actors before the ego in `ri` (frames `fr`) at the
-    elapsed times taus (T,) [s] (negative ones read as now)."""
+def _ego_leads(ri: RowInputs, fr: RowFrames, dt_s: float, h: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(ego_stop (H,) [m] the ego's progress at its hardest braking from now, cap (K, H) [m]):
+    cap is the most progress, at t = (q + 1) dt_s [s], of each of the K actors before
+    the ego in `ri` whose lane path runs through the ego's lane ahead of it (both within
+    LEADER_LAT_M of their lanes): its claim (the half sizes carry the margin) stops at the
+    rear of the ego's claim at the ego's hardest braking from now, the least progress of the
+    ego's candidates, so a car behind the ego claims none of its space under any of them;
+    inf for the others (the car ahead among the others is `envelope.leader_caps`)."""
+    k = ri.x.shape[0] - 1
+    out = np.full((k, h), np.inf)
+    ego_stop = np.empty(h)
+    for q in range(h):
+        ego_stop[q] = distance(ri.v[k], 0.0, 0.0, ri.brake[k], (q + 1) * dt_s)
+    if not ri.along[k] or abs(fr.d0[k]) > LEADER_LAT_M:
+        return ego_stop, out
+    for i in range(k):
+        if not ri.along[i] or abs(fr.d0[i]) > LEADER_LAT_M:
+            continue
+        for p in range(ri.path_lanes.shape[1]):
+            if ri.path_lanes[i, p] != ri.lane[k]:
+                continue
+            ahead = fr.path_off[i, p] + fr.s0[k] - fr.s0[i]
+            if ahead > 0.0:
+                gap = max(ahead - ri.half_len[i] - ri.half_len[k], 0.0)
+                for q in range(h):
+                    out[i, q] = gap + ego_stop[q]
+            break
+    return ego_stop, out
+
+
+@njit(cache=True)
+def _claim_profiles(ri: RowInputs, fr: RowFrames, env: EnvelopeInputs, taus: np.ndarray,
+                    margin_m: float) -> ClaimProfiles:
+    """The calibrated claim rows of the K actors before the ego in `ri` (frames `fr`, half
+    sizes with margin_m [m] per side) at the elapsed times taus (T,) [s] (negative ones read
+    as now): capped at the car ahead (the ego
+    included, `_ego_leads`), at a red stop line and at their own stop."""
     k = ri.x.shape[0] - 1
     lo, hi = envelope(env.progress, env.prob, env.q_mps, env.label_dt_s)
     lo, hi = brake_floor(lo, hi, ri.v[:k], env.max_brake_mps2, env.label_dt_s)
-    cap = leader_caps(ri.x[:k], ri.y[:k], ri.yaw[:k], env.length_m, hi, np.ones(k, np.bool_))
+    ego_stop, ego_cap = _ego_leads(ri, fr, env.label_dt_s, hi.shape[1])
+    # the ego as a leader by geometry too (a car behind it on the next lane while it straddles
+    # the line): its length carries both margins, so the gap is between the two claims
+    hi_all = np.empty((k + 1, hi.shape[1]))
+    hi_all[:k] = hi
+    hi_all[k] = ego_stop
+    length = np.empty(k + 1)
+    length[:k] = env.length_m
+    length[k] = 2.0 * ri.half_len[k] + 2.0 * margin_m
+    cap = leader_caps(ri.x, ri.y, ri.yaw, length, hi_all, np.ones(k + 1, np.bool_))[:k]
     own_lane = np.where(ri.along[:k], ri.lane[:k], -1)
     stop = light_caps(own_lane, fr.s0[:k], ri.v[:k], env.length_m, ri.brake[:k], env.stop_lane,
                       env.stop_s_m, env.stop_light)
     for i in range(k):
         for q in range(cap.shape[1]):
-            cap[i, q] = min(cap[i, q], stop[i])
+            cap[i, q] = min(cap[i, q], stop[i], ego_cap[i, q])
     sigma, stop_after = edge_profiles(lo, hi, cap, ri.v[:k], ri.brake[:k], env.label_dt_s,
                                       np.maximum(taus, 0.0))
     rows = sigma.shape[1]
@@ -141,9 +201,10 @@ def learned_rho(ri: RowInputs, lt: LaneArrays, env: EnvelopeInputs, accels: np.n
     """rho (C, K) [m^2 s] of the ego (the last of the K + 1 rows `ri`) holding accels[c]
     [m/s^2] during its reaction against each of the K other actors (the rows before it): the
     largest over the `ENVELOPE_ROWS` rows of the actor's calibrated claim (`envelope`: the
-    likely modes' widened progress, capped at the car ahead and at a red stop line, braking to
-    a stop after the horizon). Pairs whose reach discs miss are 0; a pair covers the slices
-    until both stand plus the tail, capped at the horizon."""
+    likely modes' widened progress, capped at the car ahead (the ego included, at its hardest
+    braking) and at a red stop line, braking to a stop after the horizon). Pairs whose reach
+    discs miss are 0; a pair covers the slices until both stand plus the tail, capped at the
+    horizon."""
     m = ri.x.shape[0]
     ego = m - 1
     n_actors = m - 1
@@ -163,7 +224,7 @@ def learned_rho(ri: RowInputs, lt: LaneArrays, env: EnvelopeInputs, accels: np.n
     taus = np.empty(k_max)
     for k in range(k_max):
         taus[k] = (k0 + k) * dt - t0
-    cp = _claim_profiles(ri, fr, env, taus)
+    cp = _claim_profiles(ri, fr, env, taus, sg.margin_m)
     r_count = cp.owner.shape[0]
     out = np.zeros((nc, n_actors))
     # each owner's anchor: its own pose minus its path pose at progress 0
@@ -204,3 +265,33 @@ def learned_rho(ri: RowInputs, lt: LaneArrays, env: EnvelopeInputs, accels: np.n
             acc, _ = sum_overlap(pc[j], pe, n, rm[i, RHL], rm[i, RHW], hl, hw, buf)
             out[c, i] = max(out[c, i], acc * dt)
     return out
+
+
+@njit(cache=True)
+def learned_rho_rows(lr: LearnedRows, st: StateColumns, lt: LaneArrays, env: EnvelopeInputs,
+                     accels: np.ndarray, t0: float, sg: SliceGrid) -> np.ndarray:
+    """`learned_rho` of the rows `lr` gathered from the full state columns `st` (N,): the
+    others along their lanes (when the table has them) without reaction, the ego along its
+    route when lr.ego_along, with its reaction; speeds clipped at 0, accelerations 0 (the
+    claim's envelope carries the others' futures), half sizes with sg.margin_m. rho (C, M - 1)."""
+    m = lr.sel.shape[0]
+    n_path = lt.chain.shape[1] if lt.present else 1
+    x, y, yaw, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    hl, hw, react = np.empty(m), np.empty(m), np.zeros(m)
+    lane = np.zeros(m, np.int64)
+    along = np.zeros(m, np.bool_)
+    path = np.full((m, n_path), -1, np.int64)
+    for j in range(m):
+        i = lr.sel[j]
+        x[j], y[j], yaw[j], v[j] = st.x[i], st.y[i], st.yaw[i], max(st.v[i], 0.0)
+        hl[j] = 0.5 * st.length[i] + sg.margin_m
+        hw[j] = 0.5 * st.width[i] + sg.margin_m
+        along[j] = lt.present and lr.lane[j] >= 0 and (j < m - 1 or lr.ego_along)
+        if along[j]:
+            lane[j] = lr.lane[j]
+            for q in range(n_path):
+                path[j, q] = lr.ego_route[q] if j == m - 1 and lr.has_route else lt.chain[
+                    lane[j], q]
+    react[m - 1] = lr.ego_reaction_s
+    ri = RowInputs(x, y, yaw, v, np.zeros(m), lane, along, path, react, lr.brake, hl, hw)
+    return learned_rho(ri, lt, env, accels, t0, sg)

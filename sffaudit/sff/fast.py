@@ -22,6 +22,13 @@ from sffaudit.sff.lanes import LaneTable
 from sffaudit.sff.procedure import _route_path
 
 
+def state_columns(st: ActorStates) -> StateColumns:
+    """The `StateColumns` (N,) of states `st` (views, no copies)."""
+    return StateColumns(
+        st.x, st.y, st.yaw, st.speed, st.accel, st.length, st.width, st.lane, st.kind
+    )
+
+
 def ego_rho_for_accels(
     states: ActorStates,
     lanes: LaneTable | None,
@@ -103,10 +110,7 @@ def ego_rho_for_rows(
     acc = np.ascontiguousarray(accels_mps2, dtype=np.float64).reshape(-1)
     along_lane = config.procedure == "brake-along-lane"
     seq = np.zeros(0, np.int64) if ego_path is None else np.asarray(ego_path)
-    st = StateColumns(
-        states.x, states.y, states.yaw, states.speed, states.accel, states.length,
-        states.width, states.lane, states.kind,
-    )
+    st = state_columns(states)
     gs = GatherSpec(
         brake_by_kind, float(ego_reaction_s), float(other_reaction_s), seq,
         ego_path is not None, along_lane, config.prune_radius_m**2,

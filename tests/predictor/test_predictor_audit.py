@@ -10,8 +10,9 @@ from sffaudit.audit.predictor_claims import recompute_pairs_predictor
 from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
 from sffaudit.log import read
 from sffaudit.predictor.checkpoint import load_checkpoint, save_checkpoint
-from sffaudit.predictor.claims import PredictorClaims, predict_trajectories
+from sffaudit.predictor.claims import predict_trajectories
 from sffaudit.predictor.model import ClaimPredictor, ModelConfig
+from sffaudit.predictor.online import PredictorClaims
 from sffaudit.predictor.raster import RasterConfig
 from sffaudit.sff import SffConfig, build_lane_table, ego_rho_for_accels
 

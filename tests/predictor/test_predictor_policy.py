@@ -7,7 +7,7 @@ import numpy as np
 
 import sffaudit.policies.sff.potential as potential_mod
 from sffaudit.policies import make_policy
-from sffaudit.predictor.claims import PredictorClaims
+from sffaudit.predictor.online import PredictorClaims
 from sffaudit.sff import SffConfig
 from tests.policies.test_sff import EGO, _drive, _place, _red_light_runner_setup
 
@@ -25,13 +25,13 @@ def _spy(monkeypatch):
             return _real(*a, **k)
 
         monkeypatch.setattr(potential_mod, name, counted)
-    real_rho = PredictorClaims.rho_for_accels
+    real_rho = PredictorClaims.rho_for_rows
 
-    def recorded(self, states, lanes, config, **k):
-        learned.append((float(np.atleast_1d(k["reaction_s"])[0]), config.margin_m))
-        return real_rho(self, states, lanes, config, **k)
+    def recorded(self, states, rows, lanes, config, **k):
+        learned.append((float(k["ego_reaction_s"]), config.margin_m))
+        return real_rho(self, states, rows, lanes, config, **k)
 
-    monkeypatch.setattr(PredictorClaims, "rho_for_accels", recorded)
+    monkeypatch.setattr(PredictorClaims, "rho_for_rows", recorded)
     return procedure_calls, learned
 
 

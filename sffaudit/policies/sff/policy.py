@@ -26,7 +26,7 @@ from sffaudit.policies.sff.lateral import (
 from sffaudit.policies.sff.near import near_rows
 from sffaudit.policies.sff.nominal import Nominal, RoutePath, YellowMemory, nominal_accel
 from sffaudit.policies.sff.plan import Plan, hold_choice, plan_step
-from sffaudit.policies.sff.potential import EgoPotential, state_columns
+from sffaudit.policies.sff.potential import EgoPotential
 from sffaudit.policies.sff.rationale import (
     NO_FORCE,
     binding_row,
@@ -39,6 +39,7 @@ from sffaudit.policies.sff.select import SelectResult, StepMemory, grid_inputs, 
 from sffaudit.policies.sff.tables import MOVING_MPS, Actors, Bodies, Ego, RoadTables
 from sffaudit.policies.sff.tuning import SffTuning
 from sffaudit.sff import LaneTable, SffConfig, build_lane_table
+from sffaudit.sff.fast import state_columns
 
 DEFAULT_SFF = {"margin_m": 0.6}
 # The trained checkpoint that ships with the package.
@@ -129,7 +130,7 @@ class SffPolicy:
             self._road = RoadTables.build(rm, LaneGeometry.of(rm))
             self._map_id = id(rm)
             if self.claimed_sets == "predictor":
-                from sffaudit.predictor.claims import PredictorClaims
+                from sffaudit.predictor.online import PredictorClaims
 
                 self._predictor = PredictorClaims(
                     self.predictor_path, rm, obs.vehicle_specs, self.predictor_every_s
@@ -165,6 +166,7 @@ class SffPolicy:
             self.reset(obs)
         st_obs, e, tun, rules = obs.states, obs.ego_index, self.tuning, self._rules
         ego, spec = self._ego(obs, e)
+        self._potential.refresh(st_obs, e, obs.t_s, obs.lights)
         actors = Actors.of(st_obs, obs.lane_s_m, obs.next_connector)
         v = float(st_obs.speed[e])
         lane = int(st_obs.lane[e])

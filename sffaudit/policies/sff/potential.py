@@ -20,15 +20,9 @@ from sffaudit.policies.sff.near import same_as_chain
 from sffaudit.policies.sff.plan import GateInputs
 from sffaudit.policies.sff.tables import PotentialTables
 from sffaudit.sff import LaneTable, SffConfig, ego_rho_for_accels, ego_rho_for_rows
+from sffaudit.sff.fast import state_columns
 from sffaudit.sff.kernels.claims import lane_args
-from sffaudit.sff.kernels.ego_rho import StateColumns, slice_grid
-
-
-def state_columns(st: ActorStates) -> StateColumns:
-    """The `StateColumns` (N,) of states `st` (views, no copies)."""
-    return StateColumns(
-        st.x, st.y, st.yaw, st.speed, st.accel, st.length, st.width, st.lane, st.kind
-    )
+from sffaudit.sff.kernels.ego_rho import slice_grid
 
 
 @dataclasses.dataclass
@@ -58,6 +52,14 @@ class EgoPotential:
         `gate_blocked` passes to the kernel, for `plan.plan_step`."""
         return GateInputs(state_columns(st), self.tables, float(t0_s), self.predictor is not None)
 
+    def refresh(self, st: ActorStates, ego_row: int, t0_s: float, lights: Any) -> None:
+        """Once per step, on the observation's states `st`: the learned claim source's batched
+        inference (`PredictorClaims.refresh`) over the actors in perception range; nothing for
+        the safety procedure. `lights`: the observation's TrafficLights."""
+        if self.predictor is not None:
+            self.predictor.refresh(st, ego_row, t0_s, self.config.prune_radius_m, lights.state,
+                                   lights.ids)
+
     def reaction(self, n: int) -> np.ndarray:
         """(n,) reaction times [s] of n rows, the ego's first."""
         react = np.full(n, self.other_reaction_s)
@@ -82,8 +84,8 @@ class EgoPotential:
         if same_as_chain(lanes.chain, lanes.n_lanes, int(st.lane[rows[0]]), ego_path):
             ego_path = None  # the default chain IS the route: same claim, cheaper call
         if self.predictor is not None:  # the others' claims from the learned predictor
-            react = self.reaction(rows.shape[0])
-            return self._learned(st, rows, accels, t0_s, ego_path, lights, self.config, react)
+            return self._learned(st, rows, accels, t0_s, ego_path, lights, self.config,
+                                 self.ego_reaction_s)
         return ego_rho_for_rows(
             st,
             rows,
@@ -112,9 +114,8 @@ class EgoPotential:
         claims from the claim source (procedure or predictor; `lights`: TrafficLights)."""
         accels = np.array([accel_mps2])
         if self.predictor is not None:
-            react = self.reaction(rows.shape[0])
-            react[0] = entry_reaction_s
-            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, self.config, react)
+            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, self.config,
+                                entry_reaction_s)
             return bool(rho.max() > 0.0)
         rho = ego_rho_for_rows(
             st,
@@ -142,8 +143,8 @@ class EgoPotential:
         )
         accels = np.array([accel_mps2])
         if self.predictor is not None:
-            react = self.reaction(rows.shape[0])
-            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, small, react)
+            rho = self._learned(st, rows, accels, t0_s, ego_path, lights, small,
+                                self.ego_reaction_s)
             return not rho.max() > 0.0
         sub = st.take(rows)
         rho = ego_rho_for_accels(
@@ -161,20 +162,19 @@ class EgoPotential:
 
     def _learned(
         self, st: ActorStates, rows: np.ndarray, accels: np.ndarray, t0_s: float,
-        ego_path: np.ndarray | None, lights: Any, config: SffConfig, reaction_s: np.ndarray,
+        ego_path: np.ndarray | None, lights: Any, config: SffConfig, ego_reaction_s: float,
     ) -> np.ndarray:
         """rho (C, R) [m^2 s] of the ego (row rows[0]) against the predictor's claims of the
-        other `rows`, under `config` and the rows' reaction times (R,) [s]."""
-        sub = st.take(rows)
-        return self.predictor.rho_for_accels(
-            sub,
+        other `rows`, under `config`, the ego reacting in ego_reaction_s [s]."""
+        return self.predictor.rho_for_rows(
+            st,
+            rows,
             self.lanes,
             config,
-            ego_row=0,
             accels_mps2=accels,
-            brake_mps2=self.brake_by_kind[sub.kind.astype(np.int64)],
+            brake_by_kind=self.brake_by_kind,
             t0_s=t0_s,
-            reaction_s=reaction_s,
+            ego_reaction_s=ego_reaction_s,
             ego_path=ego_path,
             lights=lights.state,
             light_ids=lights.ids,
