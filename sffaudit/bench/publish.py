@@ -89,20 +89,21 @@ def _read(path: Path) -> str:
         raise SffauditError(f"{path}: cannot be read ({e.strerror or e})") from None
 
 
-def splice(text: str, block: str) -> str:
-    """`text` with the lines between the BEGIN and END markers replaced by `block`."""
-    start, stop = text.find(BEGIN), text.find(END)
+def splice(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
+    """`text` with the lines between the `begin` and `end` markers (default: the benchmark's)
+    replaced by `block`."""
+    start, stop = text.find(begin), text.find(end)
     if start < 0 or stop < start:
-        raise SffauditError(f"the README lacks the markers {BEGIN!r} ... {END!r}")
-    return text[: start + len(BEGIN)] + "\n" + block + text[stop:]
+        raise SffauditError(f"the README lacks the markers {begin!r} ... {end!r}")
+    return text[: start + len(begin)] + "\n" + block + text[stop:]
 
 
-def extract(text: str) -> str:
+def extract(text: str, begin: str = BEGIN, end: str = END) -> str:
     """The block between the markers of `text` (what `splice` put there)."""
-    start, stop = text.find(BEGIN), text.find(END)
+    start, stop = text.find(begin), text.find(end)
     if start < 0 or stop < start:
-        raise SffauditError(f"the README lacks the markers {BEGIN!r} ... {END!r}")
-    return text[start + len(BEGIN) + 1 : stop]
+        raise SffauditError(f"the README lacks the markers {begin!r} ... {end!r}")
+    return text[start + len(begin) + 1 : stop]
 
 
 def _minutes(seconds: float | None) -> str | None:

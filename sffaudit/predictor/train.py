@@ -156,25 +156,31 @@ def train_from_recordings(
 ) -> dict[str, Any]:
     """Build a dataset from MCAP recordings (or RunLogs), train, and write `out_path` (.pt)
     plus its `.json`; `model_overrides`: ModelConfig fields (default DEFAULT_MODEL).
-    Returns a summary: samples, epochs run, final loss terms, seconds,
-    dataset build rate [samples/s], and the checkpoint path."""
+    Returns a summary: samples (in all and per recording, in the order given), epochs run,
+    final loss terms, wall seconds and CPU seconds (`time.process_time`, this process) of the
+    dataset and of the training, dataset build rate [samples/s], and the checkpoint path."""
     dcfg = dataset_config or DEFAULT_DATASET
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     tcfg = TrainConfig(epochs=epochs, seed=seed, max_minutes=max_minutes)
     dataset = require_samples(build_dataset(list(paths), dcfg, seed=seed), paths, dcfg)
-    t_data = time.monotonic() - t0
+    t_data, c_data = time.monotonic() - t0, time.process_time() - c0
     mcfg = model_config_for(dataset, **(DEFAULT_MODEL if model_overrides is None
                                         else model_overrides))
     model, history = train(dataset, mcfg, config=tcfg, progress=progress)
     t_train = time.monotonic() - t0 - t_data
+    c_train = time.process_time() - c0 - c_data
+    per_log = np.bincount(dataset.log_index, minlength=len(paths))
     summary: dict[str, Any] = {
         "samples": len(dataset),
+        "samples_per_recording": [int(n) for n in per_log],
         "epochs_run": len(history),
         "final": history[-1] if history else {},
         "history": history,
         "dataset_seconds": t_data,
         "dataset_samples_per_s": len(dataset) / max(t_data, 1e-9),
         "train_seconds": t_train,
+        "dataset_cpu_seconds": c_data,
+        "train_cpu_seconds": c_train,
         "recordings": [Path(p).name if isinstance(p, (str, Path)) else "<RunLog>"
                        for p in paths],
         "train_config": asdict(tcfg),
