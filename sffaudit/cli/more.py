@@ -24,6 +24,7 @@ from sffaudit.cli.app import (
     import_app,
     notice,
     require_extra,
+    shipped_predictor,
 )
 from sffaudit.errors import SffauditError
 from sffaudit.log.names import LEVELS, POLICIES, TOWNS
@@ -116,7 +117,11 @@ def bench_table(
         "reports/bench"
     ),
     predictor: Annotated[
-        Path | None, typer.Option(help="Add an 'sff-predictor' row using this checkpoint.")
+        Path | None,
+        typer.Option(
+            help="Add an 'sff-predictor' row using this checkpoint \\[default with --policies "
+            "...,sff-predictor: the shipped one]."
+        ),
     ] = None,
     predictor_iterations: Annotated[
         int | None,
@@ -143,12 +148,15 @@ def bench_table(
 
     if backend == "ray":
         require_extra("ray", "ray", "--backend ray")
+    chosen = [p.strip() for p in policies.split(",") if p.strip()]
+    if predictor is None and "sff-predictor" in chosen:
+        predictor = shipped_predictor()
     if predictor is not None and not predictor.is_file():
         raise SffauditError(f"--predictor {predictor}: no such checkpoint; train one first.")
     result = run_table(
         iterations=iterations,
         steps=steps,
-        policies=[p.strip() for p in policies.split(",") if p.strip()],
+        policies=chosen,
         levels=[lv.strip() for lv in levels.split(",") if lv.strip()],
         workers=workers,
         backend=backend,
