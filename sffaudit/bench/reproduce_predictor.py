@@ -122,7 +122,21 @@ def samples_by_policy(summary: dict[str, Any]) -> pd.DataFrame:
     return tab.reindex(index=list(LEVELS), columns=list(POLICIES))
 
 
-def coverage_block(table: pd.DataFrame, checkpoint: str | Path, n_recordings: int) -> str:
+def coverage_by_policy(checkpoint: str | Path, heldout: Sequence[Path]) -> pd.DataFrame:
+    """Coverage per level (rows, "all" last) and ego policy (columns, those with recordings in
+    `heldout`, named `{policy}_{level}_s{seed}.mcap`), each by `calibrate.coverage_table`."""
+    from sffaudit.predictor.calibrate import coverage_table
+
+    cols = {}
+    for pol in POLICIES:
+        mine = [p for p in heldout if Path(p).stem.split("_")[0] == pol]
+        if mine:
+            cols[pol] = coverage_table(checkpoint, mine).set_index("aggression")["coverage"]
+    return pd.DataFrame(cols).rename_axis("aggression").reset_index()
+
+
+def coverage_block(table: pd.DataFrame, checkpoint: str | Path, n_recordings: int,
+                   by_policy: pd.DataFrame | None = None) -> str:
     """The coverage table as Markdown with the lines saying what was measured on what."""
     from sffaudit.predictor.calibrate import LEVEL, markdown
 
@@ -142,18 +156,26 @@ def coverage_block(table: pd.DataFrame, checkpoint: str | Path, n_recordings: in
         "",
         markdown(table[cols]),
         "",
+        *([] if by_policy is None else [
+            "Coverage per ego policy of the recording (same samples, split by recording):",
+            "",
+            markdown(by_policy),
+            "",
+        ]),
     ])
 
 
 def write_coverage_report(checkpoint: str | Path, heldout: Sequence[Path],
                           report_dir: str | Path, readme: Path | None = None) -> pd.DataFrame:
-    """Measure `calibrate.coverage_table` (with accuracy) on `heldout`, write
+    """Measure `calibrate.coverage_table` (with accuracy) on `heldout`, and per ego policy
+    (`coverage_by_policy`), write
     report_dir/coverage.md (and splice it into `readme` between the COVERAGE markers)."""
     from sffaudit.bench.publish import splice
     from sffaudit.predictor.calibrate import coverage_table
 
     table = coverage_table(checkpoint, heldout, with_accuracy=True)
-    block = coverage_block(table, checkpoint, len(heldout))
+    block = coverage_block(table, checkpoint, len(heldout),
+                           coverage_by_policy(checkpoint, heldout))
     text = None
     if readme is not None:  # checked before anything is written
         text = splice(readme.read_text(), block, COVERAGE_BEGIN, COVERAGE_END)
@@ -190,8 +212,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     calibration = record_missing(calibration_paths(args.out_dir), CALIBRATION_STEPS)
     print(f"claims calibrated: q_mps {calibrate_checkpoint(ckpt, calibration):.4f}")
     heldout = record_missing(recording_paths(args.out_dir, "heldout"), STEPS)
-    table = write_coverage_report(ckpt, heldout, args.report or args.out_dir, args.readme)
-    print(coverage_block(table, ckpt, len(heldout)))
+    write_coverage_report(ckpt, heldout, args.report or args.out_dir, args.readme)
+    print((Path(args.report or args.out_dir) / "coverage.md").read_text())
 
 
 if __name__ == "__main__":

@@ -78,6 +78,10 @@ def test_calibrated_claims_cover_their_own_calibration_set(recordings, tmp_path)
     assert extract(readme.read_text(), rp.COVERAGE_BEGIN, rp.COVERAGE_END) == block
     assert readme.read_text().startswith("intro\n") and readme.read_text().endswith("rest\n")
     assert "| all |" in block and "old" not in readme.read_text()
+    by = rp.coverage_by_policy(ckpt, recordings).set_index("aggression")
+    assert list(by.columns) == ["autopilot", "rss"]  # the policies recorded, in registry order
+    assert by.loc["No", "autopilot"] == table.set_index("aggression").loc["No", "coverage"]
+    assert by.loc["High", "rss"] == table.set_index("aggression").loc["High", "coverage"]
 
 
 def test_readme_shows_the_generated_coverage_table() -> None:
