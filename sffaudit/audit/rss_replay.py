@@ -11,6 +11,11 @@ actually drives through from that step on, up to the lane where it next arrives 
 destination (an `arrival` event): that is the route the simulator planned for it, so a log of
 the `rss` policy replays with the frames the policy used. Beyond it (and after a lane change,
 which is not a successor) the frame follows the straightest successor, as in the policy.
+A log of the `rss` policy also records, per step, the lanes of the frame the policy checked in
+(decision terms `frame_lane_0..`, the planned route within the frame's reach); where they are
+present and start on the ego's lane, the replay uses them, since a log does not show the route
+beyond where the ego drove (a run that ends in a queue, say): the recorded decisions and the
+replay then see the same world.
 Each actor's previous lane (the policy's `Observation.previous_lane`) is the lane it drove
 before in the log (`lanes_before`); the world model's lane conflicts use it.
 
@@ -123,6 +128,32 @@ def routes_ahead(log: RunLog, ego_col: int, lanes: np.ndarray) -> list[tuple[int
             route = tuple(x for x in run_lane[r : min(e + 1, r + MAX_ROUTE_LANES)] if x >= 0)
             memo[key] = route
         out.append(route)
+    return out
+
+
+FRAME_LANE_TERM = "term.frame_lane_"
+
+
+def recorded_routes(
+    log: RunLog, lanes: np.ndarray, routes: list[tuple[int, ...]]
+) -> list[tuple[int, ...]]:
+    """(T,) `routes` with each row's route replaced by the frame lanes its decision recorded
+    (columns term.frame_lane_0.., lane ids; see the module docstring) where they exist and
+    start on the row's ego lane `lanes` (T,)."""
+    dec = log.decisions
+    cols = sorted(
+        (c for c in dec.columns if c.startswith(FRAME_LANE_TERM)),
+        key=lambda c: int(c[len(FRAME_LANE_TERM):]),
+    )
+    if not cols:
+        return routes
+    dec = dec.drop_duplicates("step", keep="last").set_index("step").reindex(log.states.steps)
+    frame = dec[cols].to_numpy(dtype=float)
+    use = np.isfinite(frame[:, 0]) & (frame[:, 0] == lanes) & (lanes >= 0)
+    out = list(routes)
+    for k in np.flatnonzero(use).tolist():
+        f = frame[k]
+        out[k] = tuple(int(x) for x in f[np.isfinite(f)])
     return out
 
 
@@ -243,7 +274,8 @@ def replay_rss(
     cache = WorldCache.of(log.road_map)
     lanes = ego_lanes(log, ego_col)
     ok = lanes >= 0
-    frame = _frame_of_rows(cache, lanes, routes_ahead(log, ego_col, lanes))
+    routes = recorded_routes(log, lanes, routes_ahead(log, ego_col, lanes))
+    frame = _frame_of_rows(cache, lanes, routes)
     out = _empty_frame(T)
     if not ok.any():
         return out
@@ -324,7 +356,7 @@ def replay_rss_stepwise(
     other_dyn = other_dyn or other_vehicle_dynamics()
     cache = WorldCache.of(log.road_map)
     lanes = ego_lanes(log, ego_col)
-    routes = routes_ahead(log, ego_col, lanes)
+    routes = recorded_routes(log, lanes, routes_ahead(log, ego_col, lanes))
     prev_all = lanes_before(s.lane, s.valid)
     prev_all[:, ego_col] = lanes_before(lanes[:, None], lanes[:, None] >= 0)[:, 0]
     checker = RssChecker(ego_dyn, other_dyn)

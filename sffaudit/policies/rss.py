@@ -1,12 +1,22 @@
 """The `rss` policy: the autopilot drives, an RSS restrictor overrides it when RSS says
 dangerous (the dichotomous add-on architecture of the paper and of CARLA's RssRestrictor).
 
-Restrictor semantics (CARLA `RssRestrictor`): when the longitudinal acceleration range's
-maximum is negative the throttle is cut and the ego brakes at the range's minimum (-brake_max);
-otherwise the longitudinal control passes through (it never limits throttle). Laterally, when a
-side's maximum is negative and the ego drifts towards that side, it countersteers against the
-drift. Every step the decision records nominal vs final control, the binding (most critical
-dangerous) actor and the RSS numbers.
+Restrictor semantics (ad-rss-lib's proper response): when the longitudinal acceleration range
+[lon_min, lon_max] has a negative maximum, the ego's acceleration is clipped into that range: it
+brakes at least at the range's maximum (-brake_min, or -brake_min_correct), harder only when the
+nominal control already brakes harder, never beyond its minimum (-brake_max). CARLA's
+`RssRestrictor` brakes at the minimum (-brake_max) instead; in queues and at junctions that
+turned every brief dangerous step into a -8 m/s^2 spike (a hard brake every 3-4 steps while the
+ego crept up to the safe distance), which RSS does not require. Otherwise the longitudinal
+control passes through, except that after a braking step the brake is released at a bounded
+jerk (`release_jerk_mps3`, the release of a production RSS controller): on a safe step the
+acceleration is min(nominal, previous + jerk * dt), so it never accelerates while the
+situation is dangerous and never brakes beyond what the nominal control or the release asks.
+Laterally, when a side's maximum is negative and the ego drifts towards that side, it
+countersteers against the drift. Every step the decision records nominal vs final control, the
+binding (most critical dangerous) actor, the RSS numbers and the lanes of the ego frame the
+check used (`frame_lane_0..`: the audit's replay needs the route, which a log does not show
+beyond where the ego drove).
 """
 
 from __future__ import annotations
@@ -27,15 +37,18 @@ from sffaudit.rss.dynamics import (
 )
 from sffaudit.rss.frames import WorldCache
 from sffaudit.rss.result import RssResult
-from sffaudit.rss.world import build_constellations
+from sffaudit.rss.world import build_constellations, resolve_ego_lane
 
 COUNTERSTEER_RAD_PER_MPS = 0.05  # steer correction per m/s of lateral drift
 MAX_COUNTERSTEER_RAD = 0.1
+RELEASE_JERK_MPS3 = 4.0  # brake release rate after a braking step (nuPlan's bound: 4.13)
+FRAME_LANE_TERM = "frame_lane_"  # decision terms frame_lane_0.. (lane ids, 0 = the ego's)
 
 
 class RssPolicy:
     """Autopilot + RSS restrictor. `autopilot`: a Policy (default `AutopilotPolicy()`);
-    `dynamics`: the ego's RssDynamics; `other_dynamics`: the assumed dynamics of the others."""
+    `dynamics`: the ego's RssDynamics; `other_dynamics`: the assumed dynamics of the others;
+    `release_jerk_mps3` [m/s^3] > 0: how fast the brake is released once safe (inf: at once)."""
 
     name = "rss"
 
@@ -44,6 +57,7 @@ class RssPolicy:
         autopilot: Any = None,
         dynamics: RssDynamics | None = None,
         other_dynamics: RssDynamics | None = None,
+        release_jerk_mps3: float = RELEASE_JERK_MPS3,
     ) -> None:
         if autopilot is None:
             from sffaudit.policies.autopilot import AutopilotPolicy
@@ -53,16 +67,28 @@ class RssPolicy:
         self.dynamics = dynamics or ego_vehicle_dynamics()
         self.other_dynamics = other_dynamics or other_vehicle_dynamics()
         self._checker = RssChecker(self.dynamics, self.other_dynamics)
+        if not release_jerk_mps3 > 0.0:
+            raise ValueError(f"release_jerk_mps3 must be > 0, got {release_jerk_mps3}.")
+        self.release_jerk_mps3 = float(release_jerk_mps3)
+        self.params = {"release_jerk_mps3": self.release_jerk_mps3}
         self._cache: WorldCache | None = None
+        self._released_from_mps2 = math.inf  # last braking or releasing accel; inf: none
 
     def reset(self, obs: Any) -> None:
         self.autopilot.reset(obs)
         self._checker.reset()
+        self._released_from_mps2 = math.inf
 
     def decide(self, obs: Any) -> Decision:
         nominal = self.autopilot.decide(obs)
-        res, dist_m = rss_step(self._checker, self._world_cache(obs), obs)
-        return restrict(nominal, res, obs, dist_m)
+        cache = self._world_cache(obs)
+        res, dist_m = rss_step(self._checker, cache, obs)
+        release_cap = self._released_from_mps2 + self.release_jerk_mps3 * float(obs.dt_s)
+        d = restrict(nominal, res, obs, dist_m, release_cap, frame_lanes(cache, obs))
+        # a braking step, or a release still under way, caps the next step's acceleration
+        held = d.accel_mps2 < nominal.accel_mps2
+        self._released_from_mps2 = d.accel_mps2 if held else math.inf
+        return d
 
     def _world_cache(self, obs: Any) -> WorldCache:
         if self._cache is None or self._cache.road_map is not obs.road_map:
@@ -91,11 +117,31 @@ def rss_step(checker: RssChecker, cache: WorldCache, obs: Any) -> tuple[RssResul
     return res, np.hypot(st.x[o] - st.x[e], st.y[o] - st.y[e])
 
 
-def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) -> Decision:
-    """Apply the RSS proper response to the nominal decision (CARLA RssRestrictor semantics).
+def frame_lanes(cache: WorldCache, obs: Any) -> tuple[int, ...]:
+    """The lanes of the ego frame `rss_step` checked `obs` in (the ego's lane first)."""
+    st, e = obs.states, obs.ego_index
+    lane = resolve_ego_lane(
+        obs.road_map, int(st.lane[e]), float(st.x[e]), float(st.y[e]), float(st.yaw[e])
+    )
+    route = tuple(np.asarray(obs.route_lanes).tolist())
+    return cache.frames[cache.frame_id(lane, route)].lanes
 
+
+def restrict(
+    nominal: Decision,
+    res: RssResult,
+    obs: Any,
+    dist_m: np.ndarray,
+    release_cap_mps2: float = math.inf,
+    frame: tuple[int, ...] = (),
+) -> Decision:
+    """Apply the RSS proper response to the nominal decision (see the module docstring).
+
+    Dangerous longitudinally (lon_max < 0): accel = clip(nominal, lon_min, lon_max). Safe:
+    accel = min(nominal, release_cap_mps2) [m/s^2] (the jerk-limited brake release; inf: none).
     The decision's `binding_actor` is the most critical dangerous object, else the closest
-    relevant one (`check.binding_rows`); its RSS numbers go into `terms`."""
+    relevant one (`check.binding_rows`); its RSS numbers go into `terms`, with the `frame`
+    lanes as terms frame_lane_0.."""
     r = res.response
     accel, steer = nominal.accel_mps2, nominal.steer_rad
     lat_speed_left = 0.0
@@ -112,8 +158,11 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
     )
     parts = []
     if r.lon_max_mps2 < 0.0:
-        accel = r.lon_min_mps2
+        accel = min(max(accel, r.lon_min_mps2), r.lon_max_mps2)
         parts.append(f"braking at {accel:.1f} m/s2")
+    elif accel > release_cap_mps2:
+        accel = release_cap_mps2
+        parts.append(f"releasing the brake at {accel:.1f} m/s2")
     if len(obs.lane_offset_m) > obs.ego_index:  # lateral drift from the lane localisation, if known
         lat_speed_left = _lateral_drift(obs)
     if r.lat_left_max_mps2 < 0.0 and lat_speed_left > 0.0:
@@ -129,6 +178,7 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
         "lat_right_max": r.lat_right_max_mps2,
         "n_dangerous": float(len(r.dangerous_ids)),
     }
+    terms.update({f"{FRAME_LANE_TERM}{i}": float(lane) for i, lane in enumerate(frame)})
     binding = -1
     margin = 0.0
     if row >= 0:
@@ -150,13 +200,14 @@ def restrict(nominal: Decision, res: RssResult, obs: Any, dist_m: np.ndarray) ->
                 f"{TYPE_NAMES[int(res.type[row])]})"
             )
         else:
+            what = ", ".join(parts) if parts else "autopilot control passed through"
             rationale = (
-                f"RSS: safe, autopilot control passed through; closest {kind} #{binding} at "
+                f"RSS: safe, {what}; closest {kind} #{binding} at "
                 f"{res.lon_current_m[row]:.1f} m, safe {res.lon_safe_m[row]:.1f} m "
                 f"({res.rule(row)})"
             )
     else:
-        rationale = "RSS: safe, autopilot control passed through"
+        rationale = "RSS: safe, " + (", ".join(parts) or "autopilot control passed through")
     return Decision(
         step=nominal.step,
         policy="rss",

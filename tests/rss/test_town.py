@@ -45,7 +45,8 @@ def test_rss_ego_stops_behind_braking_leader_in_town() -> None:
     braking = [d for d in decisions if d.accel_mps2 < d.nominal_accel_mps2]
     assert braking, "RSS never overrode the autopilot"
     first = braking[0]
-    assert first.binding_actor == leader and first.accel_mps2 == -8.0
+    assert first.binding_actor == leader and first.terms["accel_max"] < 0.0
+    assert first.terms["accel_min"] <= first.accel_mps2 <= first.terms["accel_max"]
     assert first.terms["lon_current_m"] < first.terms["lon_safe_m"]
     assert "same-direction: ego behind" in first.rationale
     assert min(gaps) > 0.0 and obs.states.speed[0] < 0.5 and obs.states.speed[1] < 0.01
