@@ -10,8 +10,9 @@ turned every brief dangerous step into a -8 m/s^2 spike (a hard brake every 3-4 
 ego crept up to the safe distance), which RSS does not require. Otherwise the longitudinal
 control passes through, except that after a braking step the brake is released at a bounded
 jerk (`release_jerk_mps3`, the release of a production RSS controller): on a safe step the
-acceleration is min(nominal, previous + jerk * dt), so it never accelerates while the
-situation is dangerous and never brakes beyond what the nominal control or the release asks.
+acceleration is min(nominal, previous + jerk * dt) while that cap is negative, then the nominal
+again; so it never accelerates while the situation is dangerous, and never brakes harder than
+the nominal control or the release asks.
 Laterally, when a side's maximum is negative and the ego drifts towards that side, it
 countersteers against the drift. Every step the decision records nominal vs final control, the
 binding (most critical dangerous) actor, the RSS numbers and the lanes of the ego frame the
@@ -85,8 +86,9 @@ class RssPolicy:
         res, dist_m = rss_step(self._checker, cache, obs)
         release_cap = self._released_from_mps2 + self.release_jerk_mps3 * float(obs.dt_s)
         d = restrict(nominal, res, obs, dist_m, release_cap, frame_lanes(cache, obs))
-        # a braking step, or a release still under way, caps the next step's acceleration
-        held = d.accel_mps2 < nominal.accel_mps2
+        # a braking step, or a brake release still under way, caps the next step's
+        # acceleration; the release ends at 0 (the throttle is the autopilot's)
+        held = d.accel_mps2 < min(nominal.accel_mps2, 0.0)
         self._released_from_mps2 = d.accel_mps2 if held else math.inf
         return d
 
@@ -138,7 +140,8 @@ def restrict(
     """Apply the RSS proper response to the nominal decision (see the module docstring).
 
     Dangerous longitudinally (lon_max < 0): accel = clip(nominal, lon_min, lon_max). Safe:
-    accel = min(nominal, release_cap_mps2) [m/s^2] (the jerk-limited brake release; inf: none).
+    accel = min(nominal, release_cap_mps2) [m/s^2] while the cap is negative (the jerk-limited
+    brake release; inf or >= 0: none).
     The decision's `binding_actor` is the most critical dangerous object, else the closest
     relevant one (`check.binding_rows`); its RSS numbers go into `terms`, with the `frame`
     lanes as terms frame_lane_0.."""
@@ -160,7 +163,7 @@ def restrict(
     if r.lon_max_mps2 < 0.0:
         accel = min(max(accel, r.lon_min_mps2), r.lon_max_mps2)
         parts.append(f"braking at {accel:.1f} m/s2")
-    elif accel > release_cap_mps2:
+    elif release_cap_mps2 < 0.0 and accel > release_cap_mps2:
         accel = release_cap_mps2
         parts.append(f"releasing the brake at {accel:.1f} m/s2")
     if len(obs.lane_offset_m) > obs.ego_index:  # lateral drift from the lane localisation, if known

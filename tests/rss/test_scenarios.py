@@ -30,7 +30,7 @@ def _assert_proper(decisions, jerk_mps3: float) -> None:
         if t["accel_max"] < 0.0:
             assert t["accel_min"] <= a <= t["accel_max"] < 0.0, d
         elif a < d.nominal_accel_mps2:
-            assert prev is not None and a == pytest.approx(prev + jerk_mps3 * DT), d
+            assert prev is not None and a == pytest.approx(prev + jerk_mps3 * DT) and a < 0.0, d
             assert "releasing the brake" in d.rationale
         prev = a
 

@@ -34,7 +34,7 @@ def test_rss_ego_stops_behind_braking_leader_in_town() -> None:
     policy = RssPolicy()
     policy.reset(obs)
     leader = int(obs.states.id[1])
-    decisions, gaps = [], []
+    decisions, gaps, speeds = [], [], []
     for _ in range(200):
         d = policy.decide(obs)
         decisions.append(d)
@@ -42,6 +42,7 @@ def test_rss_ego_stops_behind_braking_leader_in_town() -> None:
         obs = res.observation
         assert not res.done, "the RSS ego collided with the braking leader"
         gaps.append(w.s[1] - w.s[0] - 0.5 * (w.length[0] + w.length[1]))
+        speeds.append(float(obs.states.speed[0]))
     braking = [d for d in decisions if d.accel_mps2 < d.nominal_accel_mps2]
     assert braking, "RSS never overrode the autopilot"
     first = braking[0]
@@ -49,4 +50,6 @@ def test_rss_ego_stops_behind_braking_leader_in_town() -> None:
     assert first.terms["accel_min"] <= first.accel_mps2 <= first.terms["accel_max"]
     assert first.terms["lon_current_m"] < first.terms["lon_safe_m"]
     assert "same-direction: ego behind" in first.rationale
-    assert min(gaps) > 0.0 and obs.states.speed[0] < 0.5 and obs.states.speed[1] < 0.01
+    # it stops behind the stopped leader, then only creeps while RSS-safe
+    assert min(gaps) > 0.0 and min(speeds[100:150]) < 0.1 and max(speeds[150:]) < 1.5
+    assert obs.states.speed[1] < 0.01
