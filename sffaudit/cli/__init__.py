@@ -30,10 +30,10 @@ from sffaudit.cli.app import (
     compile_notice,
     first_run,
     predictor_needs_claimed_sets,
-    shipped_predictor,
 )
 from sffaudit.errors import OutputExistsError, SffauditError
 from sffaudit.interrupt import last_kept
+from sffaudit.paths import shipped_predictor
 from sffaudit.progress import progress_bar
 
 __all__ = ["app", "main"]

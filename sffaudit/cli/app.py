@@ -123,11 +123,3 @@ def require_extra(module: str, extra: str, what: str) -> None:
             f"{what} needs the optional package {module!r}, which is not installed; "
             f"install it with: pip install 'sffaudit[{extra}]'."
         )
-
-
-def shipped_predictor() -> Path:
-    """The trained predictor checkpoint that ships inside the package (package data), found
-    through the package folder, so it resolves in a source tree and in an installed copy."""
-    from importlib.resources import files
-
-    return Path(str(files("sffaudit").joinpath("predictor", "predictor.pt")))

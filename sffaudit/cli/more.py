@@ -24,10 +24,10 @@ from sffaudit.cli.app import (
     import_app,
     notice,
     require_extra,
-    shipped_predictor,
 )
 from sffaudit.errors import SffauditError
 from sffaudit.log.names import LEVELS, POLICIES, TOWNS
+from sffaudit.paths import shipped_predictor
 from sffaudit.progress import progress_bar, stage
 
 

@@ -23,9 +23,9 @@ from sffaudit.cli.app import (
     first_run,
     predictor_needs_claimed_sets,
     require_extra,
-    shipped_predictor,
 )
 from sffaudit.errors import SffauditError
+from sffaudit.paths import shipped_predictor
 from sffaudit.progress import progress_bar
 
 Integration = Literal["exact", "grid"]

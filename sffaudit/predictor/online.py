@@ -58,7 +58,7 @@ def _merge(cache: PredictionCache | None, ids: np.ndarray, t_s: float, progress:
 class PredictorClaims:
     """A loaded checkpoint bound to one road map, for the SFF policy's per-step calls.
 
-    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None, infer_every_s=0.2)` loads
+    `PredictorClaims(checkpoint_path, road_map, vehicle_specs=None, infer_every_s=0.5)` loads
     the checkpoint (weights only), its calibrated widening `q_mps` (info `claims.q_mps` of the
     .json, written by `sffaudit.predictor.calibrate`; DEFAULT_Q_MPS if absent) and draws the
     map's raster layers once; `rho_for_accels` has the signature of
@@ -81,7 +81,7 @@ class PredictorClaims:
 
     def __init__(self, checkpoint_path: str, road_map: RoadMap,
                  vehicle_specs: Mapping[str, Mapping[str, Any]] | None = None,
-                 infer_every_s: float = 0.2) -> None:
+                 infer_every_s: float = 0.5) -> None:
         self.model, raster, info = load_checkpoint(checkpoint_path)
         self.q_mps = float(info.get("claims", {}).get("q_mps", DEFAULT_Q_MPS))
         self.road_map = road_map

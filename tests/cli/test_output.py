@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from sffaudit import provenance
-from sffaudit.cli.app import shipped_predictor
 from sffaudit.log.info import rounded
+from sffaudit.paths import shipped_predictor
 from sffaudit.record import RecordSummary
 
 EXE = [sys.executable, "-m", "sffaudit.cli"]

@@ -12,6 +12,7 @@ import numpy as np
 
 from sffaudit.errors import CheckpointError, ConfigError
 from sffaudit.log import ActorKind, ActorStates, Decision, VehicleSpec
+from sffaudit.paths import shipped_predictor
 from sffaudit.policies.base import Observation
 from sffaudit.policies.sff.creep import blocked_time, creep_step
 from sffaudit.policies.sff.cutin import with_ghosts
@@ -43,7 +44,6 @@ from sffaudit.sff.fast import state_columns
 
 DEFAULT_SFF = {"margin_m": 0.6}
 # The trained checkpoint that ships with the package.
-SHIPPED_PREDICTOR = Path(__file__).resolve().parents[2] / "predictor" / "predictor.pt"
 
 
 class SffPolicy:
@@ -54,7 +54,8 @@ class SffPolicy:
     "comfort", the vehicle_specs brake of every actor's safety procedure; claimed_sets:
     "procedure" (the hand-written safety procedure) or "predictor" (the other actors' claims
     from the learned predictor, `predictor_path`, by default the shipped checkpoint; the ego's
-    own claim stays its braking procedure; `predictor_every_s` [s]: how often it infers,
+    own claim stays its braking procedure; `predictor_every_s` [s]: how often it infers (0.5:
+    the same arrivals and hard brakes as 0.2 on tuning seeds at 0.4 of the inference cost),
     `PredictorClaims`); any `SffTuning` field.
     """
 
@@ -68,7 +69,7 @@ class SffPolicy:
         brake: str = "max",
         claimed_sets: str = "procedure",
         predictor_path: str | None = None,
-        predictor_every_s: float = 0.2,
+        predictor_every_s: float = 0.5,
         **tuning: Any,
     ) -> None:
         if claimed_sets not in ("procedure", "predictor"):
@@ -76,7 +77,7 @@ class SffPolicy:
                 f"sff policy: claimed_sets is {claimed_sets!r}; use 'procedure' or 'predictor'."
             )
         if claimed_sets == "predictor" and predictor_path is None:
-            predictor_path = str(SHIPPED_PREDICTOR)
+            predictor_path = str(shipped_predictor())
         if claimed_sets == "predictor" and not Path(predictor_path).is_file():
             raise CheckpointError(f"{predictor_path}: no such predictor checkpoint file.")
         if brake not in ("max", "comfort"):
