@@ -9,11 +9,11 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from sffaudit.audit.avoid import AvoidConfig, avoidability
 from sffaudit.audit.blame import blame
 from sffaudit.audit.collisions import find_collisions
 from sffaudit.audit.consistency import check_consistency
@@ -21,8 +21,6 @@ from sffaudit.audit.geometry import ego_ttc
 from sffaudit.audit.moments import select_moments
 from sffaudit.audit.result import AuditConfig, AuditResult
 from sffaudit.audit.right_of_way import RightOfWay
-from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
-from sffaudit.audit.summary import build_summary
 from sffaudit.audit.triggers import detect_triggers
 from sffaudit.errors import LogFormatError
 from sffaudit.log import read
@@ -31,7 +29,9 @@ from sffaudit.log.reader import RunLog
 from sffaudit.metrics import MetricContext, compute_metrics
 from sffaudit.metrics.comfort_signals import COLUMNS as COMFORT_COLUMNS
 from sffaudit.metrics.comfort_signals import ego_comfort_signals
-from sffaudit.sff import SffConfig
+
+if TYPE_CHECKING:
+    from sffaudit.sff import SffConfig
 
 
 def audit_file(path: str | Path, config: AuditConfig | None = None) -> AuditResult:
@@ -117,6 +117,8 @@ def _log_events(log: RunLog) -> list[AuditEvent]:
 
 def sff_config_for(config: AuditConfig) -> SffConfig:
     """The SFF parameters the audit recomputes with."""
+    from sffaudit.sff import SffConfig
+
     return SffConfig(
         procedure=config.sff_procedure,  # type: ignore[arg-type]
         integration=config.sff_integration,  # type: ignore[arg-type]
@@ -156,6 +158,11 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
         raise LogFormatError(f"{log.path}: {exc}") from None
     t = time.perf_counter()
     t_found = t - t_found
+    # The SFF stage's modules (torch among them) load only now: a refused log never loads them.
+    from sffaudit.audit.avoid import AvoidConfig, avoidability
+    from sffaudit.audit.sff_replay import ego_view, mark_violations, recompute_pairs
+    from sffaudit.audit.summary import build_summary
+
     sff_config = sff_config_for(config)
     if config.claimed_sets == "predictor":
         from sffaudit.audit.predictor_claims import recompute_pairs_predictor

@@ -20,9 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from sffaudit.errors import ConfigError
+from sffaudit.metrics.savgol import savgol
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ def _savgol(y: np.ndarray, window_s: float, dt_s: float, poly: int, deriv: int =
     window = window_samples(window_s, dt_s, n)
     if window <= poly:  # too short a series to fit the polynomial: no estimate
         return np.full(n, np.nan)
-    return savgol_filter(y, window, poly, deriv=deriv, delta=dt_s)
+    return savgol(y, window, poly, deriv=deriv, delta=dt_s)
 
 
 def unwrap_heading(yaw_rad: np.ndarray) -> np.ndarray:
