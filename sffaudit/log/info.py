@@ -13,7 +13,7 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 
 from sffaudit.errors import InputFileError, LogFormatError
-from sffaudit.log import reader
+from sffaudit.log import reader, validate
 from sffaudit.log.types import RunMeta
 from sffaudit.log.writer import RUN_END_METADATA, RUN_METADATA, STATE_TOPIC
 
@@ -55,7 +55,10 @@ def summary_rows(described: Mapping[str, Any]) -> list[tuple[str, str]]:
     """(field, value) rows of an `info` description for people: sizes in MB, durations in s,
     the run's state in words."""
     d = described
-    if d.get("interrupted"):
+    end = d.get("end") or {}
+    if d.get("interrupted") and "steps_claimed" in end:  # a close that miscounts its steps
+        state = f"interrupted ({end.get('reason')})"
+    elif d.get("interrupted"):
         state = "interrupted (closed cleanly)"
     elif d.get("truncated"):
         state = "truncated (read up to its last whole chunk)"
@@ -137,6 +140,7 @@ def _from_summary(path: Path) -> dict[str, Any] | None:
     end = None
     if RUN_END_METADATA in metadata:
         end = reader.json_record(metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
+        validate.check_run_end(end, where)
     stats = summary.statistics
     channels = {
         ch.topic: {
@@ -148,7 +152,9 @@ def _from_summary(path: Path) -> dict[str, Any] | None:
     duration = (
         (stats.message_end_time - stats.message_start_time) / 1e9 if stats.message_count else 0.0
     )
-    return _describe(path, meta, channels, duration, end, end is not None, False)
+    steps = int(channels.get(STATE_TOPIC, {}).get("messages", 0))
+    end, mismatch = validate.reconcile_run_end(end, steps)
+    return _describe(path, meta, channels, duration, end, end is not None and not mismatch, False)
 
 
 def info(path: str | Path) -> dict[str, Any]:

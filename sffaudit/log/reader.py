@@ -329,6 +329,7 @@ def read(path: str | Path, *, allow_truncated: bool = True) -> RunLog:
     if RUN_END_METADATA in scan.metadata:
         end = json_record(scan.metadata[RUN_END_METADATA].get("json"), f"{where}: run_end")
         validate.check_run_end(end, where)
+    end, mismatch = validate.reconcile_run_end(end, states.n_steps)
     return RunLog(
         path=path,
         sha256=hashlib.sha256(data).hexdigest(),
@@ -339,7 +340,7 @@ def read(path: str | Path, *, allow_truncated: bool = True) -> RunLog:
         lights=lights,
         decisions=decisions,
         events=events,
-        complete=bool(scan.complete and end is not None),
+        complete=bool(scan.complete and end is not None and not mismatch),
         interrupted=bool(end.get("interrupted", False)) if end else False,
         recovered_steps=states.n_steps,
         truncated=truncated,

@@ -121,6 +121,26 @@ def check_run_end(end: Any, where: str) -> None:
         raise _bad(where, "run_end field 'reason'", end["reason"], "a string")
 
 
+def reconcile_run_end(end: Any, steps_read: int) -> tuple[dict[str, Any] | None, bool]:
+    """The `run_end` document (checked by `check_run_end`) against the `steps_read` state
+    steps the file actually holds. A claim of `steps_written` that differs from them (a lying or
+    damaged close) makes the recording interrupted with the true count: returns a copy with
+    `interrupted` true, `steps_written` the steps read, `steps_claimed` the claim and `reason`
+    saying so, and True; otherwise (`end`, False). None (no run_end) stays None."""
+    if end is None or "steps_written" not in end or int(end["steps_written"]) == steps_read:
+        return (dict(end) if end is not None else None), False
+    claimed = int(end["steps_written"])
+    said = str(end.get("reason") or "")
+    reason = f"run_end claims {claimed} steps written but the file holds {steps_read}"
+    return {
+        **end,
+        "interrupted": True,
+        "steps_written": int(steps_read),
+        "steps_claimed": claimed,
+        "reason": f"{reason}; {said}" if said else reason,
+    }, True
+
+
 # ============================================================================ resource caps
 def check_state_size(steps: int, actors: int, rows: int, per_step_max: int, where: str) -> None:
     """Before the dense (T, N) state table is built: the caps of the module docstring."""
@@ -261,6 +281,7 @@ __all__ = [
     "check_lights",
     "check_meta",
     "check_run_end",
+    "reconcile_run_end",
     "check_state_size",
     "check_states",
     "check_term_keys",
