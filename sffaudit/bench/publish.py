@@ -52,26 +52,63 @@ def load_runs(path: Path) -> pd.DataFrame:
         raise SffauditError(f"{path}: not a readable runs.parquet ({e.__class__.__name__})") from e
 
 
-def publish(runs: pd.DataFrame, out_dir: Path, readme: Path | None = None) -> dict[str, Path]:
-    """Write every published file of `runs` into `out_dir` (and the block into `readme`);
-    returns name -> path."""
+# Every name `publish` may write in the folder (survival_<level>.png for each level), besides
+# runs.parquet when `bench table` hands it over: the set that lands (or stays) whole.
+OWNED = ("table.csv", "table.md", "arrivals.png", "accident_free_steps.png", "paired.md",
+         "bench_meta.json")  # fmt: skip
+RUNS_FILE = "runs.parquet"
+
+
+def _owned(out_dir: Path, with_runs: bool) -> set[str]:
+    """The names a new set replaces: `OWNED`, every survival plot already there (a level the
+    new runs lack must not keep an old plot), and runs.parquet when it is part of the set."""
+    old = {p.name for p in out_dir.glob("survival_*.png")} if out_dir.is_dir() else set()
+    return set(OWNED) | old | ({RUNS_FILE} if with_runs else set())
+
+
+def _write_set(runs: pd.DataFrame, folder: Path, with_runs: bool) -> dict[str, Path]:
+    """Every derived file of `runs` (and runs.parquet itself when `with_runs`) into `folder`."""
+    paths = write_bench_table(runs, folder, PAPER_TABLE1)
+    paired, logrank = stats.paired_differences(runs), stats.logrank_table(runs)
+    survival = stats.survival_summary(runs)
+    paths["paired.md"] = atomic.write_text(
+        folder / "paired.md", paired_markdown(paired, survival, logrank, stats.ALPHA)
+    )
+    for level, at in survival.groupby("level", sort=False):
+        name = f"survival_{level}.png"
+        n_runs = dict(zip(at["policy"], at["runs"], strict=True))
+        paths[name] = survival_plot(stats.km_curves(runs, level), level, folder / name, n_runs)
+    meta = json.dumps(bench_meta(runs), indent=2) + "\n"
+    paths["bench_meta.json"] = atomic.write_text(folder / "bench_meta.json", meta)
+    if with_runs:
+        paths[RUNS_FILE] = atomic.write_with(
+            folder / RUNS_FILE, lambda tmp: runs.to_parquet(tmp, index=False)
+        )
+    return paths
+
+
+def publish(
+    runs: pd.DataFrame, out_dir: Path, readme: Path | None = None, *, with_runs: bool = False
+) -> dict[str, Path]:
+    """Write every published file of `runs` into `out_dir` as one set (and then the block into
+    `readme`); returns name -> path. With `with_runs`, runs.parquet itself is part of the set.
+
+    The set is built in a staging folder and swapped in with the rest of `out_dir` in one step
+    (`sffaudit.outdir.publish_folder`; the per-run logs and any other file are carried over as
+    hard links), so a failure (a full disk between two files, Ctrl-C, a kill) leaves the
+    previous set whole: never a new table.csv beside an old table.md. An OS refusal is one
+    `OutputError` line (exit 2)."""
+    from sffaudit.outdir import publish_folder
+
     out_dir = Path(out_dir)
     readme_text = None
     if readme is not None:  # checked before anything is written
         link = Path(os.path.relpath(out_dir.resolve(), readme.resolve().parent)).as_posix()
         readme_text = splice(_read(readme), readme_block(runs, link))
-    paths = write_bench_table(runs, out_dir, PAPER_TABLE1)
-    paired, logrank = stats.paired_differences(runs), stats.logrank_table(runs)
-    survival = stats.survival_summary(runs)
-    paths["paired.md"] = atomic.write_text(
-        out_dir / "paired.md", paired_markdown(paired, survival, logrank, stats.ALPHA)
-    )
-    for level, at in survival.groupby("level", sort=False):
-        name = f"survival_{level}.png"
-        n_runs = dict(zip(at["policy"], at["runs"], strict=True))
-        paths[name] = survival_plot(stats.km_curves(runs, level), level, out_dir / name, n_runs)
-    meta = json.dumps(bench_meta(runs), indent=2) + "\n"
-    paths["bench_meta.json"] = atomic.write_text(out_dir / "bench_meta.json", meta)
+    paths = publish_folder(
+        out_dir, lambda folder: _write_set(runs, folder, with_runs),
+        owned=_owned(out_dir, with_runs),
+    )  # fmt: skip
     if readme is not None and readme_text is not None:
         paths[readme.name] = atomic.write_text(readme, readme_text)
     return paths

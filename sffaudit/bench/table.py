@@ -18,7 +18,6 @@ from typing import Any
 
 import pandas as pd
 
-from sffaudit import atomic
 from sffaudit.bench.units import SEED_BASE, WorkUnit, run_unit
 from sffaudit.errors import ConfigError, InputFileError
 from sffaudit.log.names import LEVELS, POLICIES, TOWNS
@@ -161,7 +160,5 @@ def run_table(
         )
     wall_s = time.perf_counter() - t0
     df = pd.DataFrame(rows)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic.write_with(out_dir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
-    paths = publish(df, out_dir, readme)
+    paths = publish(df, out_dir, readme, with_runs=True)  # runs.parquet and its tables: one set
     return f"{len(rows)} runs in {wall_s:,.0f} s; table: {paths['table.md']}"

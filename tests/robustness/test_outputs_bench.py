@@ -106,3 +106,71 @@ def test_bench_speed_refuses_an_unwritable_output_before_measuring(tmp_path: Pat
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "cannot write" in r.stderr and "measuring" not in r.stdout + r.stderr
     assert time.monotonic() - t0 < 60.0  # refused at once, not after the measurements
+
+
+BENCH = ROOT / "reports" / "bench"
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {name: (folder / name).read_bytes() for name in _files(folder)}
+
+
+def _two_sets(tmp_path: Path) -> tuple[Path, object, object]:
+    """A bench folder published from two levels of the committed runs, with a per-run file
+    beside it; returns (folder, the runs published, all committed runs)."""
+    from sffaudit.bench.publish import load_runs, publish
+
+    runs = load_runs(BENCH)
+    few = runs[runs["level"].isin(["no", "low"])].reset_index(drop=True)
+    folder = tmp_path / "b"
+    (folder / "runs" / "u1").mkdir(parents=True)
+    (folder / "runs" / "u1" / "summary.json").write_text("{}")
+    publish(few, folder, with_runs=True)
+    return folder, few, runs
+
+
+def test_bench_files_land_as_one_set_or_not_at_all(tmp_path: Path) -> None:
+    """A write that fails between two files of the set (the PNGs exceed RLIMIT_FSIZE, EFBIG,
+    after table.csv and table.md fit: a disk filling up between files) leaves the previous set
+    whole, byte for byte, with one line and exit 2; no staging folder is left."""
+    from sffaudit.bench.publish import OWNED
+
+    folder, _few, runs = _two_sets(tmp_path)
+    before = _snapshot(folder)
+    assert set(OWNED) | {"runs.parquet", "survival_no.png", "survival_low.png"} <= set(before)
+    runs.to_parquet(tmp_path / "all.parquet")
+    os.replace(tmp_path / "all.parquet", folder / "runs.parquet")  # the next run's result
+    before["runs.parquet"] = (folder / "runs.parquet").read_bytes()
+    limit = 16 * 1024  # table.csv / table.md fit (~3 KB), every PNG (~30 KB) does not
+
+    def small_files() -> None:
+        import resource
+        import signal
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    r = subprocess.run(
+        [PYTHON, "-m", "sffaudit.bench.publish", str(folder)], capture_output=True, text=True,
+        timeout=600, env=ENV, preexec_fn=small_files,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "cannot write" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+    assert _snapshot(folder) == before  # the old set (two levels' plots), whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no staging folder left
+
+
+def test_a_new_set_replaces_the_old_whole(tmp_path: Path) -> None:
+    """A set of fewer levels drops the old levels' survival plots; the runs' files stay."""
+    from sffaudit.bench.publish import load_runs, publish
+    from sffaudit.report.bench_table import summarize_runs, table_markdown
+
+    folder, few, runs = _two_sets(tmp_path)
+    only_no = runs[runs["level"] == "no"].reset_index(drop=True)
+    publish(only_no, folder, with_runs=True)
+    names = set(_files(folder))
+    assert "survival_no.png" in names and "survival_low.png" not in names
+    assert "runs/u1/summary.json" in names
+    assert (folder / "table.md").read_text() == table_markdown(summarize_runs(only_no))
+    assert len(load_runs(folder)) == len(only_no) < len(few)
