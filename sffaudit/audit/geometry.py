@@ -86,26 +86,30 @@ def broad_phase_pairs(
     return rows, a, b
 
 
+CONTACT_BLOCK = 1 << 18
+"""Candidate pair-steps per separating-axis block in `detect_contacts`: its temporaries stay
+about 100 MB however many candidates a pile-up has (the results are kept, not the temporaries)."""
+
+
 def detect_contacts(series: StateSeries, min_penetration_m: float = 0.0) -> dict[str, np.ndarray]:
     """All overlapping pairs at every step.
 
     Returns flat arrays over detected pair-steps: row (index into the series' time axis), a, b
-    (column indices, a < b), penetration_m. Cost: O(T N^2) cheap circle tests, SAT on candidates.
+    (column indices, a < b), penetration_m. Cost: O(T N^2) cheap circle tests, SAT on candidates
+    in blocks of `CONTACT_BLOCK`.
     """
     rows, a, b = broad_phase_pairs(series.x, series.y, series.length, series.width, series.valid)
-    hit, pen = box_overlap_sat(
-        series.x[rows, a],
-        series.y[rows, a],
-        series.yaw[rows, a],
-        series.length[rows, a],
-        series.width[rows, a],
-        series.x[rows, b],
-        series.y[rows, b],
-        series.yaw[rows, b],
-        series.length[rows, b],
-        series.width[rows, b],
-    )
-    keep = hit & (pen > min_penetration_m)
+    keep = np.zeros(rows.size, dtype=bool)
+    pen = np.zeros(rows.size)
+    for lo in range(0, rows.size, CONTACT_BLOCK):
+        r, ia, ib = (v[lo : lo + CONTACT_BLOCK] for v in (rows, a, b))
+        hit, depth = box_overlap_sat(
+            series.x[r, ia], series.y[r, ia], series.yaw[r, ia], series.length[r, ia],
+            series.width[r, ia], series.x[r, ib], series.y[r, ib], series.yaw[r, ib],
+            series.length[r, ib], series.width[r, ib],
+        )  # fmt: skip
+        keep[lo : lo + CONTACT_BLOCK] = hit & (depth > min_penetration_m)
+        pen[lo : lo + CONTACT_BLOCK] = depth
     return {"row": rows[keep], "a": a[keep], "b": b[keep], "penetration_m": pen[keep]}
 
 
