@@ -115,6 +115,22 @@ def _log_events(log: RunLog) -> list[AuditEvent]:
     ]
 
 
+def _release_freed_memory() -> None:
+    """Hand the SFF stage's freed intermediates back to the OS before the caller's next stage
+    (the report: parquet, matplotlib, rerun). glibc keeps freed heap pages mapped; on a
+    stacked-actors log that is about 75 MB the report would otherwise add on top. A no-op where
+    the C library has no `malloc_trim`."""
+    import ctypes
+    import ctypes.util
+    import gc
+
+    gc.collect()
+    name = ctypes.util.find_library("c")
+    trim = getattr(ctypes.CDLL(name), "malloc_trim", None) if name else None
+    if trim is not None:
+        trim(0)
+
+
 def sff_config_for(config: AuditConfig) -> SffConfig:
     """The SFF parameters the audit recomputes with."""
     from sffaudit.sff import SffConfig
@@ -265,6 +281,7 @@ def audit(log: RunLog, config: AuditConfig | None = None) -> AuditResult:
     summary = build_summary(
         log, config, sff_config, metrics, collisions, consistency, timings, pruning
     )
+    _release_freed_memory()
     return AuditResult(
         log=log,
         config=config,

@@ -75,7 +75,7 @@ def mark_violations(
     artefact; an episode is judged as a whole, so a rise at some of its rows does not split
     one violation into many. rise_tol None: the margin alone decides (claims whose potential is
     not exact, e.g. the predictor's)."""
-    out = pairs.copy()
+    out = pairs.copy(deep=False)  # copy-on-write: the new columns never copy the old ones
     n = len(out)
     rho = out["rho"].to_numpy(dtype=np.float64)
     rows = np.searchsorted(series.steps, out["step"].to_numpy()).astype(np.int64)
@@ -83,13 +83,18 @@ def mark_violations(
     b_id = out["b_id"].to_numpy(dtype=np.int64)
     rho_next = np.full(n, np.nan)
     if n:
-        nxt = pd.Series(rho, index=pd.MultiIndex.from_arrays([rows, a_id, b_id]))
-        found = nxt.reindex(pd.MultiIndex.from_arrays([rows + 1, a_id, b_id])).to_numpy()
-        r1 = np.minimum(rows + 1, series.n_steps - 1)
         ca = np.searchsorted(series.ids, a_id)
         cb = np.searchsorted(series.ids, b_id)
+        # one int64 key per pair-row, (pair, row) in lexicographic order: row + 1 is key + 1
+        key = (ca * np.int64(series.n_actors) + cb) * np.int64(series.n_steps + 1) + rows
+        order_key = np.argsort(key, kind="stable")
+        sorted_key = key[order_key]
+        at = np.minimum(np.searchsorted(sorted_key, key + 1), n - 1)
+        hit = sorted_key[at] == key + 1
+        found = np.where(hit, rho[order_key[at]], 0.0)
+        r1 = np.minimum(rows + 1, series.n_steps - 1)
         both = (rows + 1 < series.n_steps) & series.valid[r1, ca] & series.valid[r1, cb]
-        rho_next = np.where(both, np.nan_to_num(found, nan=0.0), np.nan)
+        rho_next = np.where(both, found, np.nan)
     out["rho_next"] = rho_next
     out["rho_rise"] = rho_next - rho
     if rise_tol is None:
