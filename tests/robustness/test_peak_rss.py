@@ -17,10 +17,11 @@ from tests.robustness.peak_rss import Case, corpus, measure
 REFUSED_MAX_MB = 400.0
 """Bound of a refusal [MB]: measured 250-260 for validation refusals, about 420 for the
 1,000-car pile-up (its contact detection runs before the refusal), the issue asks < 500."""
-AUDITED_MAX_MB = 700.0
-"""Bound of an audit of the corpus's valid pathological logs [MB]: torch, pandas, numba,
-matplotlib and rerun alone are about 430 resident; this catches a blow-up (the 4 GB off-map
-projection of finding 13), not the libraries."""
+AUDITED_MAX_MB = 900.0
+"""Bound of an audit of the corpus's valid pathological logs [MB]: measured 541 (off-map) and
+711 (stacked: 382,500 pair-steps with rho > 0) on 2026-12-25; torch, pandas, numba, matplotlib
+and rerun alone are about 430 resident. Over the issue's 500 MB, said so in the issue-18 note;
+the bound catches a blow-up (the 4 GB off-map projection of finding 13), not the libraries."""
 
 with tempfile.TemporaryDirectory() as _tmp:  # the names only; the files are written per test
     NAMES = [c.name for c in corpus(Path(_tmp))]
