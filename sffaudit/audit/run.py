@@ -7,9 +7,10 @@ imports the simulator, so it audits logs the simulator did not make (SUMO import
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -118,17 +119,26 @@ def _log_events(log: RunLog) -> list[AuditEvent]:
 def _release_freed_memory() -> None:
     """Hand the SFF stage's freed intermediates back to the OS before the caller's next stage
     (the report: parquet, matplotlib, rerun). glibc keeps freed heap pages mapped; on a
-    stacked-actors log that is about 75 MB the report would otherwise add on top. A no-op where
-    the C library has no `malloc_trim`."""
-    import ctypes
-    import ctypes.util
+    stacked-actors log that is about 75 MB the report would otherwise add on top. The arrays
+    are freed by reference counting; a young-generation collection catches the rest (a full
+    one costs about 0.2 s with torch and numba loaded, on every audit of a benchmark). A no-op
+    where the C library has no `malloc_trim`."""
     import gc
 
-    gc.collect()
-    name = ctypes.util.find_library("c")
-    trim = getattr(ctypes.CDLL(name), "malloc_trim", None) if name else None
+    gc.collect(1)
+    trim = _malloc_trim()
     if trim is not None:
         trim(0)
+
+
+@functools.cache
+def _malloc_trim() -> Any:
+    """glibc's `malloc_trim`, or None (looked up once: `find_library` runs ldconfig)."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    return getattr(ctypes.CDLL(name), "malloc_trim", None) if name else None
 
 
 def sff_config_for(config: AuditConfig) -> SffConfig:
