@@ -19,7 +19,7 @@ PACKAGES = ("sffaudit", "simulator")
 # Small helpers every part may import; each imports nothing but other leaves.
 LEAVES = frozenset(
     {"sffaudit", "errors", "jit", "atomic", "outdir", "provenance", "progress", "interrupt",
-     "parallel"}
+     "parallel", "paths"}
 )
 
 # part -> the parts it may import (besides itself and the leaves). Keep in step with the layer

@@ -23,8 +23,25 @@ AUDITED_MAX_MB = 900.0
 and rerun alone are about 430 resident. Over the issue's 500 MB, said so in the issue-18 note;
 the bound catches a blow-up (the 4 GB off-map projection of finding 13), not the libraries."""
 
+PER_CLASS = 2
+"""Cases measured per class in the suite (a fresh process each, 2-10 s): the first two of every
+class; every case of the corpus is refused in one line by tests/robustness/test_bounds_*.py, and
+`python -m tests.robustness.peak_rss` measures the peak of all of them."""
+
+
+def _sample(cases: list[Case]) -> list[str]:
+    """The names of the first PER_CLASS cases of every class."""
+    seen: dict[str, int] = {}
+    out = []
+    for c in cases:
+        seen[c.kind] = seen.get(c.kind, 0) + 1
+        if seen[c.kind] <= PER_CLASS:
+            out.append(c.name)
+    return out
+
+
 with tempfile.TemporaryDirectory() as _tmp:  # the names only; the files are written per test
-    NAMES = [c.name for c in corpus(Path(_tmp))]
+    NAMES = _sample(corpus(Path(_tmp)))
 
 
 @pytest.fixture(scope="module")

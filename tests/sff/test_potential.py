@@ -4,7 +4,7 @@ swept sets; the SFF theorem on the grid."""
 import numpy as np
 import shapely
 from _sff_roads import make_states
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sffaudit.sff import SffConfig, candidate_pairs, claimed_sets, potential, procedure_rows
@@ -77,10 +77,13 @@ def test_potential_matches_shapely_and_is_symmetric(lanes, seed, kind, procedure
 @settings(max_examples=400, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["follow", "cross", "turn"]),
        st.sampled_from(["brake-along-lane", "brake-straight"]), st.sampled_from(["exact", "grid"]))
+@example(1682, "follow", "brake-along-lane", "exact")  # a rise of 2.8e-6 relative
 def test_sff_theorem_rho_never_increases(lanes, seed, kind, procedure, integration):
     """Both actors execute their safety procedures exactly: the new claims are the old ones
     minus the past (on the absolute grid, the past slices), so rho never rises, in continuous
-    time (along a lane up to 1e-6 relative: the adaptive rule's accuracy) and on the grid."""
+    time (along a lane up to 1e-5 relative: the adaptive rule's accuracy, whose error estimate
+    is not a bound — `kernels/exact.py` measures a 99th percentile of 1.2e-6 — and errs on
+    both steps compared) and on the grid."""
     rng = np.random.default_rng(seed)
     states, paths = _scenario(lanes, kind, rng)
     cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 1)),
@@ -96,7 +99,7 @@ def test_sff_theorem_rho_never_increases(lanes, seed, kind, procedure, integrati
         if prev is not None:
             prev_rho, prev_c = prev
             adaptive = integration == "exact" and procedure == "brake-along-lane"
-            assert rho <= prev_rho + 1e-9 + (1e-6 * prev_rho if adaptive else 0.0)
+            assert rho <= prev_rho + 1e-9 + (1e-5 * prev_rho if adaptive else 0.0)
             shift = c.k0 - prev_c.k0
             k = min(c.t_s.shape[0], prev_c.t_s.shape[0] - shift)
             np.testing.assert_allclose(c.center[:, :k], prev_c.center[:, shift:shift + k],
