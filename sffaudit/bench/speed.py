@@ -50,6 +50,10 @@ def machine_description() -> str:
     )
 
 
+POLICY_SEEDS = (0, 1, 2)
+"""World seeds of the policy rows of `bench speed` (tuning range)."""
+
+
 def policy_cost_us(
     policy: str, steps: int, seed: int = 0, aggression: str = "intermediate", **params: object
 ) -> float:
@@ -216,19 +220,20 @@ def run_speed_bench(
         write_report(result, Path(tmp) / "report", rrd=True)
         add("write report (html, parquet, rrd)", f"{time.perf_counter() - t0:.3f} s")
     echo("measuring policies ...")
-    for policy in POLICIES:
-        try:
+    policy_rows: list[tuple[str, str, dict[str, str]]] = [(p, p, {}) for p in POLICIES]
+    policy_rows.append(("sff-predictor", "sff", {"claimed_sets": "predictor"}))  # shipped
+    for label, policy, params in policy_rows:
+        try:  # the mean over POLICY_SEEDS: one seed's traffic can be light or dense
+            per_seed = [policy_cost_us(policy, min(steps, 1000), seed=s, **params)
+                        for s in POLICY_SEEDS]
             add(
-                f"policy {policy}: decide()",
-                f"{policy_cost_us(policy, min(steps, 1000)):,.0f} us/step",
+                f"policy {label}: decide()",
+                f"{sum(per_seed) / len(per_seed):,.0f} us/step",
+                f"mean over world seeds {', '.join(map(str, POLICY_SEEDS))} (intermediate): "
+                + ", ".join(f"{u:,.0f}" for u in per_seed),
             )
         except Exception as exc:  # a policy that is not available must not hide the others
-            add(f"policy {policy}: decide()", "n/a", f"{type(exc).__name__}: {exc}")
-    try:  # the sff policy on the learned claims of the shipped checkpoint
-        us = policy_cost_us("sff", min(steps, 1000), claimed_sets="predictor")
-        add("policy sff-predictor: decide()", f"{us:,.0f} us/step")
-    except Exception as exc:
-        add("policy sff-predictor: decide()", "n/a", f"{type(exc).__name__}: {exc}")
+            add(f"policy {label}: decide()", "n/a", f"{type(exc).__name__}: {exc}")
     echo("measuring SUMO ...")
     sumo = sumo_steps_per_second(steps)
     sumo_fcd = sumo_steps_per_second(steps, fcd=True)
