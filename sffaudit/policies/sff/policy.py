@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,13 +19,12 @@ from sffaudit.policies.sff.creep import blocked_time, creep_step
 from sffaudit.policies.sff.cutin import with_ghosts
 from sffaudit.policies.sff.dodge import NO_MEMORY, Dodge, dodge_step, offset_point
 from sffaudit.policies.sff.junction import held_nominal
+from sffaudit.policies.sff.lane_change import lane_change_clear
 from sffaudit.policies.sff.lateral import (
-    lane_change_pose,
     lane_change_s,
     pure_pursuit,
     pursuit_point,
 )
-from sffaudit.policies.sff.near import near_rows
 from sffaudit.policies.sff.nominal import Nominal, RoutePath, YellowMemory, nominal_accel
 from sffaudit.policies.sff.plan import Plan, hold_choice, plan_step
 from sffaudit.policies.sff.potential import EgoPotential
@@ -154,6 +154,9 @@ class SffPolicy:
             self._predictor,
         )
         self._memory = StepMemory(np.zeros(0, dtype=np.int64), np.zeros(0), 0.0)
+        self._lc_clear = functools.partial(
+            lane_change_clear, self._potential, self._rules, self._brake_by_kind
+        )
         self._yellow = YellowMemory(-1, False)
         self._ego_key: tuple[int, int] | None = None
         self._lc_target = -1
@@ -212,7 +215,7 @@ class SffPolicy:
         dodge, self._dodge = dodge_step(
             obs, st, rows, rho[index], rho[prep.nominal_index], sel.binding, a, a_nom, path.lanes,
             self._potential, tun,
-            self._dodge, lambda nb: self._lane_change_clear(obs, nb, a, st, e, lane, s_m),
+            self._dodge, lambda nb: self._lc_clear(obs, nb, a, st, e, lane, s_m),
         )
         steer = self._steer(obs, plan, v, spec, a, st_obs, e, lane, s_m, dodge)
         binder = None if sel.binding < 0 else bool(st.speed[rows[sel.binding + 1]] > MOVING_MPS)
@@ -321,7 +324,7 @@ class SffPolicy:
             self._lc_target < 0
             and target >= 0
             and 3.0 < s_m < length - 3.0
-            and self._lane_change_clear(obs, target, a, st, e, lane, s_m)
+            and self._lc_clear(obs, target, a, st, e, lane, s_m)
         ):
             self._lc_target, self._lc_t = target, 0.0
         if self._lc_target >= 0:
@@ -339,28 +342,6 @@ class SffPolicy:
             float(spec.max_steer_rad),
             point,
         )
-
-    def _lane_change_clear(
-        self,
-        obs: Observation,
-        target: int,
-        a: float,
-        st: ActorStates,
-        e: int,
-        lane: int,
-        s_m: float,
-    ) -> bool:
-        """Whether the ego placed beside itself in `target`, holding `a`, has rho 0 with all."""
-        x, y, h = lane_change_pose(obs.road_map, lane, s_m, target)
-        moved = st.replace(x=st.x.copy(), y=st.y.copy(), yaw=st.yaw.copy(), lane=st.lane.copy())
-        moved.x[e], moved.y[e], moved.yaw[e], moved.lane[e] = x, y, h, target
-        rows = near_rows(e, a, Bodies.of(moved), self._brake_by_kind, self._rules).rows
-        route = np.asarray(obs.route_lanes)
-        k = np.flatnonzero(route == target)
-        ego_path = route[k[0] :] if k.size else np.array([target])
-        accels = np.array([a, max(a, 0.0)])
-        rho = self._potential.candidates(moved, rows, accels, obs.t_s, ego_path, obs.lights)
-        return bool(rho.max() <= 0.0)
 
     def _decision(
         self,
