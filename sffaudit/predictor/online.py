@@ -90,7 +90,7 @@ class PredictorClaims:
         self.infer_every_s = float(infer_every_s)
         self._cache: PredictionCache | None = None
         self._stops = (road_map.stop_lane.astype(np.int64), road_map.stop_s.astype(np.float64))
-        self._lights: tuple[float, np.ndarray] = (np.nan, np.zeros(0, np.int64))
+        self._lights: tuple[Any, np.ndarray] = (None, np.zeros(0, np.int64))
 
     def _infer(self, states: ActorStates, rows: np.ndarray, t0_s: float,
                lights: np.ndarray | None, light_ids: np.ndarray | None) -> None:
@@ -153,10 +153,12 @@ class PredictorClaims:
 
     def _stop_lights(self, t0_s: float, lights: np.ndarray | None,
                      light_ids: np.ndarray | None) -> np.ndarray:
-        """`stop_light_states` at t0_s [s], computed once per instant (the lights of one step
-        are the same for all its calls)."""
-        if self._lights[0] != t0_s:
-            self._lights = (t0_s, stop_light_states(self.road_map, lights, light_ids))
+        """`stop_light_states` of these lights, computed once per instant (the calls of one
+        step share them); keyed by the time and the light states themselves."""
+        key = (float(t0_s), None if lights is None else np.asarray(lights).tobytes(),
+               None if light_ids is None else np.asarray(light_ids).tobytes())
+        if self._lights[0] != key:
+            self._lights = (key, stop_light_states(self.road_map, lights, light_ids))
         return self._lights[1]
 
     def rho_for_rows(
