@@ -194,29 +194,51 @@ def predictor_rho_for_accels(
         return out
     kinds = kinds or KindTable.from_specs(None)
     if predicted is None:
-        crops = rasterize_states(static, states, rows=near, lights=lights, light_ids=light_ids)
-        feats = state_features(
-            states.kind[near], states.speed[near], states.accel[near], states.steer[near],
-            states.length[near], states.width[near], states.lane[near], states.flags[near],
-            road_map, kinds,
-        )
-        accel, prob = infer(model, crops, feats)
-        progress = mode_progress(accel, states.speed[near], model.config.label_dt_s)
+        progress, prob = predict_progress(model, static, road_map, kinds, states, near, lights,
+                                          light_ids)
     else:
         progress, prob = predicted[0][near], predicted[1][near]
     react = np.broadcast_to(np.asarray(config.reaction_s if reaction_s is None else reaction_s,
                                        dtype=np.float64), (n,))
     brake = np.broadcast_to(np.asarray(brake_mps2, dtype=np.float64), (n,))
-    env = EnvelopeInputs(
-        np.ascontiguousarray(progress, dtype=np.float64), np.ascontiguousarray(prob, np.float64),
-        np.ascontiguousarray(states.length[near], dtype=np.float64),
-        np.ascontiguousarray(kinds.brake_for(states.kind[near]), dtype=np.float64), float(q_mps),
-        model.config.label_dt_s, road_map.stop_lane.astype(np.int64),
-        road_map.stop_s.astype(np.float64), stop_light_states(road_map, lights, light_ids),
-    )
+    stops = (road_map.stop_lane.astype(np.int64), road_map.stop_s.astype(np.float64),
+             stop_light_states(road_map, lights, light_ids))
+    env = envelope_inputs(states, near, progress, prob, kinds, float(q_mps),
+                          model.config.label_dt_s, stops)
     out[:, near] = learned_rows_rho(states, near, ego_row, lanes, config, brake,
                                     float(react[ego_row]), ego_path, env, acc, float(t0_s))
     return out
+
+
+def predict_progress(model: ClaimPredictor, static: StaticLayers, road_map: RoadMap,
+                     kinds: KindTable, states: ActorStates, rows: np.ndarray,
+                     lights: np.ndarray | None, light_ids: np.ndarray | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """One raster + CNN pass over the rows (B,) of `states`: the predicted modes' progress
+    (B, M, H) [m] at t = (i + 1) label_dt_s and their probabilities (B, M)."""
+    crops = rasterize_states(static, states, rows=rows, lights=lights, light_ids=light_ids)
+    feats = state_features(
+        states.kind[rows], states.speed[rows], states.accel[rows], states.steer[rows],
+        states.length[rows], states.width[rows], states.lane[rows], states.flags[rows],
+        road_map, kinds,
+    )
+    accel, prob = infer(model, crops, feats)
+    return mode_progress(accel, states.speed[rows], model.config.label_dt_s), prob
+
+
+def envelope_inputs(states: ActorStates, near: np.ndarray, progress: np.ndarray,
+                    prob: np.ndarray, kinds: KindTable, q_mps: float, label_dt_s: float,
+                    stops: tuple[np.ndarray, np.ndarray, np.ndarray]) -> EnvelopeInputs:
+    """The `EnvelopeInputs` of the rows `near` (K,) of `states` from their predictions
+    (progress (K, M, H) [m], prob (K, M)); stops: the map's stop lanes, arc lengths [m] and
+    the LightState of their signals now (`stop_light_states`)."""
+    return EnvelopeInputs(
+        np.ascontiguousarray(progress, dtype=np.float64),
+        np.ascontiguousarray(prob, dtype=np.float64),
+        states.length[near].astype(np.float64),
+        np.ascontiguousarray(kinds.brake_for(states.kind[near]), dtype=np.float64),
+        float(q_mps), float(label_dt_s), *stops,
+    )
 
 
 def nearby(states: ActorStates, ego_row: int, rows: np.ndarray, radius_m: float) -> np.ndarray:

@@ -13,17 +13,17 @@ from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import ActorStates
 from sffaudit.predictor.checkpoint import load_checkpoint
 from sffaudit.predictor.claims import (
+    envelope_inputs,
     learned_rows_rho,
     nearby,
+    predict_progress,
     predictor_rho_for_accels,
     stop_light_states,
 )
-from sffaudit.predictor.envelope import DEFAULT_Q_MPS, mode_progress, shift_progress
-from sffaudit.predictor.features import KindTable, state_features
+from sffaudit.predictor.envelope import DEFAULT_Q_MPS, shift_progress
+from sffaudit.predictor.features import KindTable
 from sffaudit.predictor.kernel import EnvelopeInputs
-from sffaudit.predictor.modes import infer
 from sffaudit.predictor.raster import build_static_layers
-from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.lanes import LaneTable
 
@@ -96,15 +96,8 @@ class PredictorClaims:
                lights: np.ndarray | None, light_ids: np.ndarray | None) -> None:
         """One raster + CNN pass over the rows (B,) of `states` (a call costs about the same
         for 1 or 20), merged into the cache: actors out of this call keep their predictions."""
-        crops = rasterize_states(self.static, states, rows=rows, lights=lights,
-                                 light_ids=light_ids)
-        feats = state_features(
-            states.kind[rows], states.speed[rows], states.accel[rows], states.steer[rows],
-            states.length[rows], states.width[rows], states.lane[rows], states.flags[rows],
-            self.road_map, self.kinds,
-        )
-        accel, prob = infer(self.model, crops, feats)
-        progress = mode_progress(accel, states.speed[rows], self.model.config.label_dt_s)
+        progress, prob = predict_progress(self.model, self.static, self.road_map, self.kinds,
+                                          states, rows, lights, light_ids)
         self._cache = _merge(self._cache, states.id[rows], float(t0_s), progress, prob)
 
     def _ages(self, ids: np.ndarray, t0_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -194,13 +187,9 @@ class PredictorClaims:
                   prob: np.ndarray, t0_s: float, lights: np.ndarray | None,
                   light_ids: np.ndarray | None) -> EnvelopeInputs:
         """The `EnvelopeInputs` of the rows `near` (K,) of `states` from their predictions."""
-        return EnvelopeInputs(
-            np.ascontiguousarray(progress, dtype=np.float64),
-            np.ascontiguousarray(prob, dtype=np.float64),
-            states.length[near].astype(np.float64), self.kinds.brake_for(states.kind[near]),
-            self.q_mps, self.model.config.label_dt_s, *self._stops,
-            self._stop_lights(float(t0_s), lights, light_ids),
-        )
+        stop_light = self._stop_lights(float(t0_s), lights, light_ids)
+        return envelope_inputs(states, near, progress, prob, self.kinds, self.q_mps,
+                               self.model.config.label_dt_s, (*self._stops, stop_light))
 
     def rho_for_accels(
         self, states: ActorStates, lanes: LaneTable | None, config: SffConfig, *,

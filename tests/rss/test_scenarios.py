@@ -112,13 +112,18 @@ def _run(rows, other_accel, other_vy, steps: int, policy):
     return min_gap, decisions, v
 
 
-def test_rss_stops_behind_braking_leader() -> None:
+def _braking_leader():
+    """The ego at 15 m/s 100 m behind a leader at 15 m/s that brakes at 6 m/s^2 after 1 s:
+    (rows, the leader's longitudinal acceleration of t, no lateral motion)."""
     rows = [
         {"id": 0, "x": 100.0, "y": 0.0, "speed": 15.0, "flags": 1},
         {"id": 7, "x": 200.0, "y": 0.0, "speed": 15.0, "kind": 2},
     ]
-    leader_brake = lambda t: np.array([-6.0 if t > 1.0 else 0.0])  # noqa: E731
-    no_lat = lambda t: np.array([0.0])  # noqa: E731
+    return rows, (lambda t: np.array([-6.0 if t > 1.0 else 0.0])), (lambda t: np.array([0.0]))
+
+
+def test_rss_stops_behind_braking_leader() -> None:
+    rows, leader_brake, no_lat = _braking_leader()
     gap_naive, _, _ = _run(rows, leader_brake, no_lat, 300, Cruise())
     assert gap_naive < 0.0  # the nominal policy alone crashes
     policy = RssPolicy(autopilot=Cruise())
@@ -161,12 +166,7 @@ def test_rss_brakes_for_cut_in() -> None:
 
 def test_release_jerk_is_a_parameter() -> None:
     """An unbounded release (inf) passes the nominal control as soon as RSS is safe again."""
-    rows = [
-        {"id": 0, "x": 100.0, "y": 0.0, "speed": 15.0, "flags": 1},
-        {"id": 7, "x": 200.0, "y": 0.0, "speed": 15.0, "kind": 2},
-    ]
-    leader_brake = lambda t: np.array([-6.0 if t > 1.0 else 0.0])  # noqa: E731
-    no_lat = lambda t: np.array([0.0])  # noqa: E731
+    rows, leader_brake, no_lat = _braking_leader()
     policy = RssPolicy(autopilot=Cruise(), release_jerk_mps3=np.inf)
     gap, decisions, _ = _run(rows, leader_brake, no_lat, 300, policy)
     assert gap > 0.0
