@@ -23,6 +23,20 @@ def test_import_is_light():
     assert out.stdout.strip() == "[]"
 
 
+def test_audit_and_report_never_load_torch(tmp_path):
+    """The audit's forces are forward-mode (`sff.dual`): a whole audit and report of a
+    procedure-claims log keeps torch (about 190 MB resident) out of the process."""
+    code = (
+        "import sys; from sffaudit.cli import main; sys.argv = ['sffaudit', 'audit', "
+        f"{str(SAMPLE)!r}, '-o', {str(tmp_path / 'out')!r}]\n"
+        "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+        "print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "False"
+    assert (tmp_path / "out" / "report.html").exists()
+
+
 def test_load_and_audit_with_short_reprs():
     log = sffaudit.load(SAMPLE)
     text = repr(log)

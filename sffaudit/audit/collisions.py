@@ -19,6 +19,12 @@ MAX_CONTACT_EPISODES = 10_000
 benchmark run ends at the ego's first collision; the SUMO fixture has 7); tens of thousands are
 vehicles stacked on each other (1,000 on one spot are 499,500 episodes), which a per-collision
 blame and avoidability cannot audit in bounded time: such a log is refused."""
+MAX_CONTACT_PAIR_STEPS = 400_000
+"""At most this many overlapping pair-steps per log (the sum of the episodes' durations). A
+real collision overlaps for a few steps (SUMO's `--collision.action warn` drives on through a
+few dozen); 51 cars stacked on one spot for 300 steps are 382,500, audited in about 10 s and
+450 MB; more (the same cars for 1,000 steps: 1,275,000) is refused before the SFF stage, whose
+pair tables grow with them (about 400 B per pair-step)."""
 
 
 def find_collisions(
@@ -39,9 +45,16 @@ def find_collisions(
     impact, not of the bodies passing through each other afterwards (SUMO with
     `--collision.action warn` lets them drive on). Touching without penetration beyond
     `min_penetration_m` anywhere in its episode (grazing corners) is not a collision unless the
-    log reports one there. More than `MAX_CONTACT_EPISODES` episodes: `LogFormatError`.
+    log reports one there. More than `MAX_CONTACT_EPISODES` episodes or
+    `MAX_CONTACT_PAIR_STEPS` overlapping pair-steps: `LogFormatError`.
     """
-    contacts = detect_contacts(series, 0.0)
+    contacts = detect_contacts(series, 0.0, max_contacts=MAX_CONTACT_PAIR_STEPS)
+    if contacts["row"].size > MAX_CONTACT_PAIR_STEPS:
+        raise LogFormatError(
+            f"more than {MAX_CONTACT_PAIR_STEPS:,} overlapping vehicle pair-steps: vehicles "
+            "stacked on each other for long, not a drive the audit can judge (a real "
+            "collision overlaps for a few steps)"
+        )
     onsets = contact_onsets(contacts)
     if len(onsets["row"]) > MAX_CONTACT_EPISODES:
         raise LogFormatError(

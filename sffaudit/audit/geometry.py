@@ -86,22 +86,27 @@ def broad_phase_pairs(
     return rows, a, b
 
 
-CONTACT_BLOCK = 1 << 18
+CONTACT_BLOCK = 1 << 16
 """Candidate pair-steps per separating-axis block in `detect_contacts`: its temporaries stay
-about 100 MB however many candidates a pile-up has (the results are kept, not the temporaries)."""
+about 25 MB however many candidates a pile-up has (the results are kept, not the temporaries)."""
 
 
-def detect_contacts(series: StateSeries, min_penetration_m: float = 0.0) -> dict[str, np.ndarray]:
+def detect_contacts(series: StateSeries, min_penetration_m: float = 0.0,
+                    max_contacts: int | None = None) -> dict[str, np.ndarray]:
     """All overlapping pairs at every step.
 
     Returns flat arrays over detected pair-steps: row (index into the series' time axis), a, b
     (column indices, a < b), penetration_m. Cost: O(T N^2) cheap circle tests, SAT on candidates
-    in blocks of `CONTACT_BLOCK`.
+    in blocks of `CONTACT_BLOCK`. With `max_contacts`, stops as soon as more pair-steps than
+    that overlap and returns what it found so far (the caller refuses the log).
     """
     rows, a, b = broad_phase_pairs(series.x, series.y, series.length, series.width, series.valid)
     keep = np.zeros(rows.size, dtype=bool)
     pen = np.zeros(rows.size)
+    found = 0
     for lo in range(0, rows.size, CONTACT_BLOCK):
+        if max_contacts is not None and found > max_contacts:
+            break
         r, ia, ib = (v[lo : lo + CONTACT_BLOCK] for v in (rows, a, b))
         hit, depth = box_overlap_sat(
             series.x[r, ia], series.y[r, ia], series.yaw[r, ia], series.length[r, ia],
@@ -110,6 +115,7 @@ def detect_contacts(series: StateSeries, min_penetration_m: float = 0.0) -> dict
         )  # fmt: skip
         keep[lo : lo + CONTACT_BLOCK] = hit & (depth > min_penetration_m)
         pen[lo : lo + CONTACT_BLOCK] = depth
+        found += int(np.count_nonzero(keep[lo : lo + CONTACT_BLOCK]))
     return {"row": rows[keep], "a": a[keep], "b": b[keep], "penetration_m": pen[keep]}
 
 

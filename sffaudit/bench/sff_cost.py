@@ -7,7 +7,7 @@ lane-following traffic (`sffaudit.log.synthetic`).
     .venv/bin/python -m sffaudit.bench.sff_cost [/tmp/sffbench.mcap]
 
 prints one line per input (the log first, then the synthetic town). Times are wall clock on
-one core; `cold` is the first call in the process (numba cache loading, torch warm-up).
+one core; `cold` is the first call in the process (numba cache loading).
 """
 
 from __future__ import annotations

@@ -34,7 +34,9 @@ if TYPE_CHECKING:
     from sffaudit.report.html_moments import SceneMaker
 
 # Pictures are drawn for at most this many collisions (the first ones); all are in the table.
-MAX_COLLISION_SCENES = 60
+# 24 pictures are two screens of a report; drawing them costs about 0.1 s each (matplotlib),
+# so a log of stacked cars (50 collisions) no longer spends 7 s on pictures nobody scrolls to.
+MAX_COLLISION_SCENES = 24
 CLOSE_UP_HALF_WINDOW_M = 22.0  # half the width of a collision picture [m]
 VERDICT_HEADER = (
     "step",
@@ -184,5 +186,8 @@ def collisions_section(result: AuditResult, maker: SceneMaker) -> str:
             "from its last avoidable step</h3>"
             + "".join(avoid_cards(result, result.collisions[:MAX_COLLISION_SCENES]))
         )
+        if n > MAX_COLLISION_SCENES:
+            parts.append(f"<p class='muted'>Pictures of the first {MAX_COLLISION_SCENES}; the "
+                         f"other {n - MAX_COLLISION_SCENES} collisions are in the table.</p>")
     parts.append("</section>")
     return "".join(parts)

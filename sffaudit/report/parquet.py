@@ -84,8 +84,9 @@ def unit_of(column: str) -> str:
 
 
 def reviewer_frame(df: pd.DataFrame) -> pd.DataFrame:
-    """`df` with -1 actors and +-inf floats as nulls (a copy)."""
-    out = df.copy()
+    """`df` with -1 actors and +-inf floats as nulls: a shallow copy (the replaced columns are
+    new, the others share `df`'s memory; a table of 400k pair-steps is not held twice)."""
+    out = df.copy(deep=False)
     for name in out.columns:
         col = out[name]
         if name.endswith("_actor") and pd.api.types.is_integer_dtype(col):
@@ -111,7 +112,7 @@ def with_vehicle_columns(df: pd.DataFrame, meta: RunMeta | None) -> pd.DataFrame
     drive's own vehicle ids; `df` itself otherwise."""
     if meta is None or source_ids(meta) is None:
         return df
-    out = df.copy()
+    out = df.copy(deep=False)
     for name in list(df.columns):
         target = vehicle_column(name)
         if target and pd.api.types.is_integer_dtype(df[name]) and target not in df.columns:

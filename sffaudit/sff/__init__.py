@@ -1,5 +1,5 @@
 """NVIDIA's Safety Force Field from scratch: claimed sets, safety potential, safety force and
-the SFF constraint. Pure functions over numpy arrays and torch tensors, no I/O.
+the SFF constraint. Pure functions over numpy arrays (and `dual.Dual`s for derivatives), no I/O.
 
 Entry points: `claimed_sets` -> `Claims`; `candidate_pairs`, `potential` (exact); `force`
 (exact rho + smooth-potential gradients); `constraint_margin`; `dynamics`; `audit_pairs`

@@ -2,8 +2,8 @@
 
 `audit_pairs` runs the numba kernels (`sff.kernels`: row frames, per-step broad phase on the
 sound reach bound, the potential in continuous time (`kernels.exact`) or on the slice grid
-(`kernels.potential.pair_rho`), smooth slice selection) and torch autograd on the smooth
-potential for the pair-steps with rho > 0.
+(`kernels.potential.pair_rho`), smooth slice selection) and the forward-mode gradient of the
+smooth potential (`smooth.smooth_grads`) for the pair-steps with rho > 0.
 
 Pruning is sound, never by a radius: a pair-step is skipped only when the centres are farther
 apart than both reach radii (stopping arc length + twice the lateral offset + half diagonal,
@@ -18,9 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
-from sffaudit.errors import ConfigError
+from sffaudit.errors import ConfigError, LogFormatError
 from sffaudit.log.roadmap import RoadMap
 from sffaudit.log.types import StateSeries
 from sffaudit.sff.claims import check_procedure_inputs, end_time, first_slice, n_slices
@@ -35,6 +34,11 @@ from sffaudit.sff.procedure import ProcedureRows, build_rows
 from sffaudit.sff.smooth import smooth_grads
 
 _FORCE_CHUNK = 4096
+MAX_POSITIVE_PAIR_STEPS = 400_000
+"""At most this many pair-steps with rho > 0 per log: each becomes a row of the pairs table
+(forces, margins) at about 400 B through the audit and its report, so the bound keeps an audit
+under 500 MB. A 5000-step town run has a few hundred to a few thousand; 51 cars stacked on one
+spot for 300 steps 382,500. A log over it is refused (`LogFormatError`) before the forces."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +120,13 @@ def _audit(
     n_valid = valid.sum(axis=1).astype(np.int64)
     pair_steps = int((n_valid * (n_valid - 1) // 2).sum())
     hit = rho > 0
+    n_positive = int(np.count_nonzero(hit))
+    if n_positive > MAX_POSITIVE_PAIR_STEPS:
+        raise LogFormatError(
+            f"{n_positive:,} pair-steps with a positive safety potential (more than "
+            f"{MAX_POSITIVE_PAIR_STEPS:,}): vehicles crowded together for long, more than an "
+            "audit of bounded memory can tabulate"
+        )
     pruning = {
         "pair_steps": pair_steps,
         "pruned_reach_discs": pair_steps - int(ra.shape[0]),
@@ -129,16 +140,9 @@ def _audit(
     margin_a = np.full(ra.shape[0], np.nan)
     margin_b = np.full(ra.shape[0], np.nan)
     if with_force and ra.shape[0]:
-        # one torch thread: the tensors are small, and intra-op fan-out on a shared machine
-        # costs several times what it gains (measured 0.56 s vs 0.16 s on a town log)
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            for lo in range(0, ra.shape[0], _FORCE_CHUNK):
-                sl = slice(lo, lo + _FORCE_CHUNK)
-                _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl])
-        finally:
-            torch.set_num_threads(threads)
+        for lo in range(0, ra.shape[0], _FORCE_CHUNK):
+            sl = slice(lo, lo + _FORCE_CHUNK)
+            _, ga[sl], gb[sl] = smooth_grads(rows, lanes, config, ra[sl], rb[sl])
         control = np.stack([col_of("accel"), col_of("steer")], 1)
         proc = procedure_control(rows, lanes, wheelbase, config.blend_m)
         state = np.stack([rows.x, rows.y, rows.yaw, rows.v], 1)

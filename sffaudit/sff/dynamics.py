@@ -1,12 +1,10 @@
-"""Centre-referenced kinematic bicycle, for numpy arrays and torch tensors."""
+"""Centre-referenced kinematic bicycle, for numpy arrays (and `dual.Dual`s)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
-
-from sffaudit.sff._xp import ns
 
 
 def dynamics(x: Any, u: Any, wheelbase_m: Any) -> Any:
@@ -17,15 +15,14 @@ def dynamics(x: Any, u: Any, wheelbase_m: Any) -> Any:
     beta = atan(0.5 tan steer), px' = v cos(yaw + beta), py' = v sin(yaw + beta),
     yaw' = v cos(beta) tan(steer) / wheelbase, v' = a.
     """
-    xp = ns(x, u, wheelbase_m)
     yaw, v = x[..., 2], x[..., 3]
     a, steer = u[..., 0], u[..., 1]
-    tan_d = xp.tan(steer)
-    beta = xp.arctan(0.5 * tan_d)
-    dpx = v * xp.cos(yaw + beta)
-    dpy = v * xp.sin(yaw + beta)
-    dyaw = v * xp.cos(beta) * tan_d / wheelbase_m
-    return xp.stack([dpx, dpy, dyaw, a + 0.0 * v], -1)
+    tan_d = np.tan(steer)
+    beta = np.arctan(0.5 * tan_d)
+    dpx = v * np.cos(yaw + beta)
+    dpy = v * np.sin(yaw + beta)
+    dyaw = v * np.cos(beta) * tan_d / wheelbase_m
+    return np.stack([dpx, dpy, dyaw, a + 0.0 * v], -1)
 
 
 def control_jacobian(x: np.ndarray, u: np.ndarray, wheelbase_m: Any) -> np.ndarray:
@@ -50,6 +47,5 @@ def steer_for_curvature(curvature_per_m: Any, wheelbase_m: Any) -> Any:
     Inverts yaw'/v = cos(beta) tan(steer) / wheelbase: tan(steer) = k L / sqrt(1 - (k L / 2)^2);
     |k L| is clipped below 2 (the bicycle's limit).
     """
-    xp = ns(curvature_per_m, wheelbase_m)
-    kl = xp.clip(curvature_per_m * wheelbase_m, -1.99, 1.99)
-    return xp.arctan(kl / xp.sqrt(1.0 - 0.25 * kl * kl))
+    kl = np.clip(curvature_per_m * wheelbase_m, -1.99, 1.99)
+    return np.arctan(kl / np.sqrt(1.0 - 0.25 * kl * kl))

@@ -14,22 +14,21 @@ rounding: an actor that executes its procedure is re-projected onto the very (s,
 predicted. That exactness is what the SFF theorem test relies on. Past the lane ends the frame
 is extended straight along the end segments with constant normal.
 
-Works for numpy arrays and (differentiably in s, d, x, y) for torch tensors.
+Works for numpy arrays and (differentiably in s, d, x, y) for `dual.Dual`s.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
-import torch
 
 from sffaudit.log.roadmap import RoadMap
-from sffaudit.sff._xp import ns, wrap_angle
+from sffaudit.sff._xp import wrap_angle
+from sffaudit.sff.dual import primal
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,19 +61,6 @@ class LaneTable:
     @cached_property
     def max_bisect_iters(self) -> int:
         return int(np.ceil(np.log2(max(int(self.n_seg.max()), 1) + 1))) + 1
-
-    def torch_tables(self) -> dict[str, torch.Tensor]:
-        """The arrays as float64/int64 tensors (for the differentiable path)."""
-        return {
-            "vstart": torch.from_numpy(self.vstart),
-            "step_m": torch.from_numpy(self.step_m),
-            "n_seg": torch.from_numpy(self.n_seg),
-            "length_m": torch.from_numpy(self.length_m),
-            "C": torch.from_numpy(self.C),
-            "N": torch.from_numpy(self.N),
-            "T": torch.from_numpy(self.T),
-            "H": torch.from_numpy(self.H),
-        }
 
 
 def build_lane_table(road_map: RoadMap, lane_step_m: float = 0.5, path_lanes: int = 8) -> LaneTable:
@@ -115,7 +101,7 @@ def _default_successors(road_map: RoadMap, H: np.ndarray, vstart: np.ndarray) ->
         if succ.size == 0:
             continue
         end_h = H[vstart[lane + 1] - 1]
-        change = np.abs(wrap_angle(np, H[vstart[succ]] - end_h))
+        change = np.abs(wrap_angle(H[vstart[succ]] - end_h))
         out[lane] = int(succ[np.argmin(change)])
     return out
 
@@ -134,24 +120,20 @@ def _cached_table(road_map: RoadMap, lane_step_m: float, path_lanes: int) -> Lan
     return build_lane_table(road_map, lane_step_m, path_lanes)  # RoadMap hashes by identity
 
 
-def frame_pose(lt: LaneTable, tabs: Mapping[str, Any] | None, lane: Any, s: Any, d: Any
-               ) -> tuple[Any, Any, Any]:
+def frame_pose(lt: LaneTable, lane: Any, s: Any, d: Any) -> tuple[Any, Any, Any]:
     """Forward map: lane coordinates -> world pose. lane (...) int, s, d (...) [m].
 
-    Returns x, y [m] and heading H(s) [rad]. `tabs` is `lt.torch_tables()` for torch input.
+    Returns x, y [m] and heading H(s) [rad].
     """
-    xp = ns(s, d)
-    t = tabs if xp is torch else _np_tabs(lt)
-    h = t["step_m"][lane]
-    nseg = t["n_seg"][lane]
+    h = lt.step_m[lane]
+    nseg = lt.n_seg[lane]
     f = s / h
-    k = xp.clip(xp.floor(f.detach() if xp is torch else f), 0, None)
-    k = k.long() if xp is torch else k.astype(np.int64)
-    k = xp.minimum(k, nseg - 1)
+    k = np.clip(np.floor(f), 0, None).astype(np.int64)  # floor: a plain array for a Dual
+    k = np.minimum(k, nseg - 1)
     u = f - k
-    uc = xp.clip(u, 0.0, 1.0)
-    i = t["vstart"][lane] + k
-    C, N, H = t["C"], t["N"], t["H"]
+    uc = np.clip(u, 0.0, 1.0)
+    i = lt.vstart[lane] + k
+    C, N, H = lt.C, lt.N, lt.H
     c0, c1, n0, n1 = C[i], C[i + 1], N[i], N[i + 1]
     nx = n0[..., 0] + uc * (n1[..., 0] - n0[..., 0])
     ny = n0[..., 1] + uc * (n1[..., 1] - n0[..., 1])
@@ -169,27 +151,23 @@ def frame_curvature(lt: LaneTable, lane: np.ndarray, s: np.ndarray) -> np.ndarra
     return (lt.H[i + 1] - lt.H[i]) / h
 
 
-def to_frame(lt: LaneTable, tabs: Mapping[str, Any] | None, lane: Any, x: Any, y: Any
-             ) -> tuple[Any, Any, Any]:
+def to_frame(lt: LaneTable, lane: Any, x: Any, y: Any) -> tuple[Any, Any, Any]:
     """Inverse map: world point -> (s, d, H(s)) in the frame of `lane` (exact inverse of
-    `frame_pose`). lane (M,) int >= 0; x, y (M,) [m]. Differentiable in x, y for torch."""
-    xp = ns(x, y)
-    t = tabs if xp is torch else _np_tabs(lt)
-    C, T, N = t["C"], t["T"], t["N"]
-    v0 = t["vstart"][lane]
-    nseg = t["n_seg"][lane]
-    xd = x.detach() if xp is torch else x
-    yd = y.detach() if xp is torch else y
-    lo = xp.zeros_like(nseg)
+    `frame_pose`). lane (M,) int >= 0; x, y (M,) [m]. Differentiable in x, y (`dual.Dual`)."""
+    C, T, N = lt.C, lt.T, lt.N
+    v0 = lt.vstart[lane]
+    nseg = lt.n_seg[lane]
+    xd, yd = primal(x), primal(y)  # the segment search needs no tangents
+    lo = np.zeros_like(nseg)
     hi = nseg - 1
     for _ in range(lt.max_bisect_iters):  # largest k with (P - C_k) . T_k >= 0
         mid = (lo + hi + 1) // 2
         j = v0 + mid
         g = (xd - C[j][..., 0]) * T[j][..., 0] + (yd - C[j][..., 1]) * T[j][..., 1]
         ok = g >= 0
-        lo = xp.where(ok, mid, lo)
-        hi = xp.where(ok, hi, mid - 1)
-        hi = xp.maximum(hi, lo)
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid - 1)
+        hi = np.maximum(hi, lo)
     k = lo
     i = v0 + k
     c0, c1, n0, n1 = C[i], C[i + 1], N[i], N[i + 1]
@@ -200,40 +178,27 @@ def to_frame(lt: LaneTable, tabs: Mapping[str, Any] | None, lane: Any, x: Any, y
     a2 = -(ex * dny - ey * dnx)
     b1 = (qx * dny - qy * dnx) - (ex * n0[..., 1] - ey * n0[..., 0])
     c0q = qx * n0[..., 1] - qy * n0[..., 0]
-    disc = xp.clip(b1 * b1 - 4.0 * a2 * c0q, 0.0, None)
-    sgn = xp.where(b1 >= 0, 1.0, -1.0)
-    den = b1 + sgn * xp.sqrt(disc)
-    den = xp.where(xp.abs(den) < 1e-15, sgn * 1e-15, den)
+    disc = np.clip(b1 * b1 - 4.0 * a2 * c0q, 0.0, None)
+    sgn = np.where(b1 >= 0, 1.0, -1.0)
+    den = b1 + sgn * np.sqrt(disc)
+    den = np.where(np.abs(den) < 1e-15, sgn * 1e-15, den)
     u = -2.0 * c0q / den
     # straight extension before the first / after the last vertex: constant normal
-    u_pre = c0q / _nz(xp, ex * n0[..., 1] - ey * n0[..., 0])
+    u_pre = c0q / _nz(ex * n0[..., 1] - ey * n0[..., 0])
     q1x, q1y = x - c1[..., 0], y - c1[..., 1]
-    den1 = _nz(xp, ex * n1[..., 1] - ey * n1[..., 0])
+    den1 = _nz(ex * n1[..., 1] - ey * n1[..., 0])
     u_post = 1.0 + (q1x * n1[..., 1] - q1y * n1[..., 0]) / den1
-    u = xp.where((k == 0) & (u_pre < 0), u_pre, u)
-    u = xp.where((k == nseg - 1) & (u_post > 1), u_post, u)
-    uc = xp.clip(u, 0.0, 1.0)
+    u = np.where((k == 0) & (u_pre < 0), u_pre, u)
+    u = np.where((k == nseg - 1) & (u_post > 1), u_post, u)
+    uc = np.clip(u, 0.0, 1.0)
     nx = n0[..., 0] + uc * dnx
     ny = n0[..., 1] + uc * dny
     rx, ry = qx - u * ex, qy - u * ey
     d = (rx * nx + ry * ny) / (nx * nx + ny * ny)
-    s = (k + u) * t["step_m"][lane]
-    heading = t["H"][i] + uc * (t["H"][i + 1] - t["H"][i])
+    s = (k + u) * lt.step_m[lane]
+    heading = lt.H[i] + uc * (lt.H[i + 1] - lt.H[i])
     return s, d, heading
 
 
-def _nz(xp: Any, a: Any) -> Any:
-    return xp.where(xp.abs(a) < 1e-12, 1e-12, a)
-
-
-def _np_tabs(lt: LaneTable) -> dict[str, np.ndarray]:
-    return {
-        "vstart": lt.vstart,
-        "step_m": lt.step_m,
-        "n_seg": lt.n_seg,
-        "length_m": lt.length_m,
-        "C": lt.C,
-        "N": lt.N,
-        "T": lt.T,
-        "H": lt.H,
-    }
+def _nz(a: Any) -> Any:
+    return np.where(np.abs(a) < 1e-12, 1e-12, a)

@@ -2,7 +2,7 @@
 
 `ProcedureRows` holds, for M actor rows (actors, or actor-steps of a log), everything the safety
 procedure needs. `poses` evaluates footprint centres and headings at elapsed times, for numpy
-arrays or (differentiably in x, y, yaw, v) torch tensors.
+arrays or (differentiably in x, y, yaw, v, through `path_poses`) `dual.Dual`s.
 
 brake-along-lane: the actor's lane is `lane` (or the projection of its centre if -1); its lane
 coordinates (s0, d0) and heading error e0 = yaw - H(s0) come from the exact inverse of the lane
@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from sffaudit.sff import profile
-from sffaudit.sff._xp import ns, take_along, wrap_angle
+from sffaudit.sff._xp import take_along, wrap_angle
+from sffaudit.sff.dual import primal
 from sffaudit.sff.kernels.claims import RowArrays, RowInputs, lane_args, row_args, rows_core
 from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
 
@@ -138,45 +139,36 @@ def _route_path(lanes: LaneTable, lane: int, seq: np.ndarray, n_path: int) -> np
 
 
 def poses(
-    rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, tau_s: Any,
-    sel: np.ndarray | None = None, x: Any = None, tabs: Mapping[str, Any] | None = None,
-    frame: tuple[Any, Any, Any] | None = None,
-) -> tuple[Any, Any, Any]:
+    rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, tau_s: np.ndarray,
+    sel: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Footprint centres and headings at elapsed times.
 
     tau_s: (R, K) elapsed time [s] since each row's t0; sel: (R,) row indices into `rows`
-    (default all). x: optional (R, 4) state (px, py, yaw, v) overriding the stored one; pass a
-    torch tensor (with `tabs = lanes.torch_tables()`) to differentiate; frame: (s0, d0, e0) of
-    those rows if already known (`lane_frame`), else computed from x. Returns cx, cy, yaw,
-    each (R, K).
+    (default all). Returns cx, cy, yaw, each (R, K).
     """
     sel = np.arange(rows.m) if sel is None else sel
-    px, v = (rows.x[sel], rows.v[sel]) if x is None else (x[:, 0], x[:, 3])
-    xp = ns(px, tau_s)
-    conv = (lambda q: xp.as_tensor(q)) if xp is not np else (lambda q: q)
-    a, r, b = conv(rows.a[sel]), conv(rows.reaction_s[sel]), conv(rows.brake_mps2[sel])
-    if xp is not np:
-        v = xp.clip(v, 0.0, None)
-    sigma = profile.distance(v[:, None], a[:, None], r[:, None], b[:, None], tau_s)
-    return path_poses(rows, lanes, blend_m, sigma, sel, x, tabs, frame)
+    sigma = profile.distance(rows.v[sel, None], rows.a[sel, None], rows.reaction_s[sel, None],
+                             rows.brake_mps2[sel, None], tau_s)
+    return path_poses(rows, lanes, blend_m, sigma, sel)
 
 
 def path_poses(
     rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, sigma: Any,
-    sel: np.ndarray | None = None, x: Any = None, tabs: Mapping[str, Any] | None = None,
-    frame: tuple[Any, Any, Any] | None = None,
+    sel: np.ndarray | None = None, x: Any = None, frame: tuple[Any, Any, Any] | None = None,
 ) -> tuple[Any, Any, Any]:
     """Footprint centres and headings after travelling sigma (R, K) [m] along each row's path
     (brake-along-lane rows) or heading (the others); the geometry of `poses` for any
-    distance profile (the learned claims pass theirs). Arguments as in `poses`."""
+    distance profile (the learned claims pass theirs). sel: (R,) row indices (default all);
+    x: optional (R, 4) state (px, py, yaw, v) overriding the stored one, a `dual.Dual` to
+    differentiate (then sigma may be one too); frame: (s0, d0, e0) of those rows if already
+    known (`lane_frame`), else computed from x."""
     sel = np.arange(rows.m) if sel is None else sel
     if x is None:
         px, py, yaw = rows.x[sel], rows.y[sel], rows.yaw[sel]
     else:
         px, py, yaw = x[:, 0], x[:, 1], x[:, 2]
-    xp = ns(px, sigma)
-    conv = (lambda q: xp.as_tensor(q)) if xp is not np else (lambda q: q)
-    cos_h, sin_h = xp.cos(yaw), xp.sin(yaw)
+    cos_h, sin_h = np.cos(yaw), np.sin(yaw)
     sx = px[:, None] + sigma * cos_h[:, None]
     sy = py[:, None] + sigma * sin_h[:, None]
     syaw = yaw[:, None] + 0.0 * sigma
@@ -188,30 +180,27 @@ def path_poses(
     elif frame is not None:
         s0, d0, e0 = frame
     else:
-        s0, d0, e0 = lane_frame(rows, lanes, tabs, sel, x)
+        s0, d0, e0 = lane_frame(rows, lanes, sel, x)
     s_tot = s0[:, None] + sigma
-    off = conv(rows.path_off[sel])
-    plane = conv(rows.path_lanes[sel])
+    off = rows.path_off[sel]
+    plane = rows.path_lanes[sel]
     n_valid = (plane >= 0).sum(1)
-    s_det = s_tot.detach() if xp is not np else s_tot
-    j = (off[:, None, 1:-1] <= s_det[..., None]).sum(-1)
-    j = xp.clip(xp.minimum(j, (n_valid - 1)[:, None]), 0, None)
-    lane_k = xp.clip(take_along(xp, plane, j), 0, None)
-    start_k = take_along(xp, off, j)
-    w = xp.exp(-sigma / blend_m)
-    lx, ly, lh = frame_pose(lanes, tabs, lane_k, s_tot - start_k, d0[:, None] * w)
+    j = (off[:, None, 1:-1] <= primal(s_tot)[..., None]).sum(-1)
+    j = np.clip(np.minimum(j, (n_valid - 1)[:, None]), 0, None)
+    lane_k = np.clip(take_along(plane, j), 0, None)
+    start_k = take_along(off, j)
+    w = np.exp(-sigma / blend_m)
+    lx, ly, lh = frame_pose(lanes, lane_k, s_tot - start_k, d0[:, None] * w)
     lyaw = lh + e0[:, None] * w
-    m = conv(along)[:, None]
-    return xp.where(m, lx, sx), xp.where(m, ly, sy), xp.where(m, lyaw, syaw)
+    m = along[:, None]
+    return np.where(m, lx, sx), np.where(m, ly, sy), np.where(m, lyaw, syaw)
 
 
-def lane_frame(rows: ProcedureRows, lanes: LaneTable, tabs: Mapping[str, Any] | None,
-               sel: np.ndarray, x: Any) -> tuple[Any, Any, Any]:
-    """(s0, d0, e0) of rows `sel` at states x (R, 4) in their frame lanes (numpy or torch)."""
-    xp = ns(x)
-    lane0 = xp.as_tensor(rows.lane[sel]) if xp is not np else rows.lane[sel]
-    s0, d0, h0 = to_frame(lanes, tabs, lane0, x[:, 0], x[:, 1])
-    return s0, d0, wrap_angle(xp, x[:, 2] - h0)
+def lane_frame(rows: ProcedureRows, lanes: LaneTable, sel: np.ndarray, x: Any
+               ) -> tuple[Any, Any, Any]:
+    """(s0, d0, e0) of rows `sel` at states x (R, 4) in their frame lanes (numpy or Dual)."""
+    s0, d0, h0 = to_frame(lanes, rows.lane[sel], x[:, 0], x[:, 1])
+    return s0, d0, wrap_angle(x[:, 2] - h0)
 
 
 def execute(rows: ProcedureRows, lanes: LaneTable | None, blend_m: float, dt_s: float

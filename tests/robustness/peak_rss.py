@@ -2,7 +2,8 @@
 
 Each case runs `/usr/bin/time -f %M python -m sffaudit.cli ...` in a fresh process: the peak RSS
 [MB] of that process alone, imports included (nothing subtracted, nothing freed first). The
-corpus is `_hostile` (crafted metadata and tables, bombs, off-map, stacked and piled-up actors)
+corpus is `_hostile` (crafted metadata and tables, bombs, off-map, stacked, piled-up and
+long-overlapping actors)
 plus the XML bomb through `import sumo`; `--real` adds the audit of recordings/sample.mcap and
 of the SUMO fixture's import, and `--log FILE` the audit of any other recording (a 5000-step
 `sffaudit record --steps 5000 --seed 123`, say). Prints one Markdown row per case: name, class,
@@ -64,6 +65,8 @@ def corpus(folder: Path) -> list[Case]:
         "off-map": {"off_map.mcap": _hostile.off_map()},
         "stacked": {"stacked.mcap": _hostile.stacked()},
         "pile-up": {"pile_up.mcap": _hostile.stacked(n_steps=2, n_actors=1000)},
+        "long overlap": {"stacked_1000_steps.mcap": _hostile.stacked(n_steps=1000),
+                         "stacked_80_cars.mcap": _hostile.stacked(n_actors=80)},
     }
     for kind, files in classes.items():
         for name, data in sorted(files.items()):

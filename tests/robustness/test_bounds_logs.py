@@ -6,6 +6,7 @@ a log of off-map actors projects in bounded memory."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import tempfile
 import time
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sffaudit.audit.collisions import MAX_CONTACT_PAIR_STEPS
 from sffaudit.errors import LogFormatError
 from sffaudit.log import read
 
@@ -192,8 +194,10 @@ def test_stacked_actors_audit_in_bounded_time() -> None:
 
 
 def test_pile_up_refused_before_the_sff_stage(tmp_path: Path) -> None:
-    """1,000 cars on one spot (499,500 contact episodes, more than MAX_CONTACT_EPISODES): the
-    CLI refuses the log in one line naming it, exit 2, without a traceback, in bounded time."""
+    """1,000 cars on one spot for 2 steps (499,500 contact episodes, more than
+    MAX_CONTACT_EPISODES, and 999,000 overlapping pair-steps, more than MAX_CONTACT_PAIR_STEPS,
+    found first): the CLI refuses the log in one line naming it, exit 2, without a traceback,
+    in bounded time."""
     path = tmp_path / "pile_up.mcap"
     path.write_bytes(_hostile.stacked(n_steps=2, n_actors=1000))
     t0 = time.perf_counter()
@@ -204,6 +208,66 @@ def test_pile_up_refused_before_the_sff_stage(tmp_path: Path) -> None:
     wall_s = time.perf_counter() - t0
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(path) in lines[0] and "499,500" in lines[0], proc.stderr
+    assert len(lines) == 1 and str(path) in lines[0], proc.stderr
+    assert f"{MAX_CONTACT_PAIR_STEPS:,} overlapping" in lines[0], proc.stderr
     assert not (tmp_path / "out").exists()
     assert wall_s < 60.0, wall_s  # about 8 s here, most of it start-up and contact detection
+
+
+@pytest.mark.parametrize("shape", [(1000, 51), (300, 80)], ids=["51-cars-1000-steps",
+                                                                 "80-cars-300-steps"])
+def test_long_stacking_refused_before_the_sff_stage(shape: tuple[int, int],
+                                                    tmp_path: Path) -> None:
+    """Cars stacked on one spot for longer, or more of them, than `MAX_CONTACT_PAIR_STEPS`
+    overlapping pair-steps allow (1,275,000 and 948,000): one line naming the log, exit 2,
+    nothing written, refused within seconds and far below 500 MB (measured about 330 MB)."""
+    n_steps, n_actors = shape
+    path = tmp_path / "stacked_long.mcap"
+    path.write_bytes(_hostile.stacked(n_steps=n_steps, n_actors=n_actors))
+    proc = subprocess.run(
+        [shutil.which("time") or "/usr/bin/time", "-f", "peak-kb %M", PYTHON, "-m",
+         "sffaudit.cli", "audit", str(path), "-o", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    lines = [x for x in proc.stderr.strip().splitlines() if not x.startswith("Command exited")]
+    peak_mb = int(lines.pop().split()[-1]) / 1024
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and str(path) in lines[0], proc.stderr
+    assert f"{MAX_CONTACT_PAIR_STEPS:,} overlapping" in lines[0], lines
+    assert not (tmp_path / "out").exists()
+    assert peak_mb < 450.0, peak_mb
+
+
+def test_crowded_potentials_refused_before_the_forces(monkeypatch: pytest.MonkeyPatch) -> None:
+    """More pair-steps with rho > 0 than `sff.audit.MAX_POSITIVE_PAIR_STEPS` (lowered here to
+    100 for a 12-car, 10-step stack: 660 of them) is a `LogFormatError` naming the count,
+    raised before any force is computed."""
+    import sffaudit.sff.audit as sff_audit
+    from sffaudit.audit import audit
+
+    monkeypatch.setattr(sff_audit, "MAX_POSITIVE_PAIR_STEPS", 100)
+    monkeypatch.setattr(sff_audit, "smooth_grads", _no_forces)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "crowd.mcap"
+        path.write_bytes(_hostile.stacked(n_steps=10, n_actors=12))
+        with pytest.raises(LogFormatError, match="660 pair-steps with a positive safety"):
+            audit(read(path))
+
+
+def _no_forces(*args: object) -> None:
+    raise AssertionError("the forces ran before the refusal")
+
+
+def test_many_short_contacts_refused_by_episode_count(tmp_path: Path) -> None:
+    """150 cars on one spot for 2 steps: 22,350 overlapping pair-steps (under
+    MAX_CONTACT_PAIR_STEPS) but 11,175 contact episodes (over MAX_CONTACT_EPISODES): refused
+    in one line naming the count."""
+    path = tmp_path / "crowd.mcap"
+    path.write_bytes(_hostile.stacked(n_steps=2, n_actors=150))
+    proc = subprocess.run(
+        [PYTHON, "-m", "sffaudit.cli", "audit", str(path), "-o", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "11,175 vehicle contact episodes" in lines[0], lines

@@ -1,8 +1,9 @@
 """Peak RSS of whole `sffaudit` processes on the hostile corpus (`peak_rss.corpus`): every input
 the audit must refuse is refused in one line, exit 2, below `REFUSED_MAX_MB` (imports included,
 measured by `time -f %M`); the pathological inputs it must audit (off-map, stacked) finish
-below `AUDITED_MAX_MB`. Refusals happen before torch loads (about 190 MB of it), which keeps
-them far below the bound; an audit loads torch, matplotlib and rerun (see the issue-18 note)."""
+below `AUDITED_MAX_MB`, the issue's 500 MB. Refusals happen before the SFF stage loads; an audit
+loads numba, pandas, matplotlib and rerun (about 300 MB resident) but never torch: the safety
+force is differentiated in forward mode (`sffaudit.sff.dual`)."""
 
 from __future__ import annotations
 
@@ -17,11 +18,10 @@ from tests.robustness.peak_rss import Case, corpus, measure
 REFUSED_MAX_MB = 400.0
 """Bound of a refusal [MB]: measured 250-260 for validation refusals, about 420 for the
 1,000-car pile-up (its contact detection runs before the refusal), the issue asks < 500."""
-AUDITED_MAX_MB = 900.0
-"""Bound of an audit of the corpus's valid pathological logs [MB]: measured 541 (off-map) and
-711 (stacked: 382,500 pair-steps with rho > 0) on 2026-12-25; torch, pandas, numba, matplotlib
-and rerun alone are about 430 resident. Over the issue's 500 MB, said so in the issue-18 note;
-the bound catches a blow-up (the 4 GB off-map projection of finding 13), not the libraries."""
+AUDITED_MAX_MB = 500.0
+"""Bound of an audit of the corpus's valid pathological logs [MB], the issue's: measured 445
+(off-map) and 450 (stacked: 382,500 pair-steps with rho > 0) on 2026-12-25, after the forces
+left torch (they were 541 and 711 with torch's autograd)."""
 
 PER_CLASS = 2
 """Cases measured per class in the suite (a fresh process each, 2-10 s): the first two of every

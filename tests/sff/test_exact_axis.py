@@ -92,7 +92,7 @@ def _pair(rng: np.random.Generator, kind: str):
     if kind in ("side", "opposite", "follow"):
         s[1] = np.clip(s[0] + rng.uniform(-8, 8) * (1 if kind != "opposite" else 3), 0, length[1])
     d, e = rng.uniform(-0.9, 0.9, 2), rng.uniform(-0.15, 0.15, 2)
-    x, y, h = frame_pose(LANES, None, lane, s, d)
+    x, y, h = frame_pose(LANES, lane, s, d)
     v, a = rng.uniform(0.0, 14.0, 2), rng.uniform(-3.0, 2.0, 2)
     states = make_states(x, y, h + e, v, a, lane)
     cfg = SffConfig(procedure="brake-along-lane", reaction_s=float(rng.uniform(0, 0.8)),

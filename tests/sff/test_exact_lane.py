@@ -34,7 +34,7 @@ def _rows(lanes, rng, kind: str, procedure: str, on_centre: bool):
     else:
         lane = np.array([0, 3])
         s = lanes.length_m[0] - rng.uniform(0, 14, 2)
-    x, y, h = frame_pose(lanes, None, lane, s, d)
+    x, y, h = frame_pose(lanes, lane, s, d)
     v, a = rng.uniform(0.0, 13.0, 2), rng.uniform(-3.0, 2.0, 2)
     states = make_states(x, y, h + e, v, a, lane)
     cfg = SffConfig(procedure=procedure, reaction_s=float(rng.uniform(0, 0.8)),

@@ -29,7 +29,7 @@ def _standing_pair(lanes, rng, procedure: str):
     lane = rng.integers(0, 7, 2)
     s = rng.uniform(0.0, 1.0, 2) * lanes.length_m[lane]
     d = rng.uniform(-0.8, 0.8, 2)
-    x, y, h = frame_pose(lanes, None, lane, s, d)
+    x, y, h = frame_pose(lanes, lane, s, d)
     x[1], y[1] = x[0] + rng.uniform(-5.0, 5.0), y[0] + rng.uniform(-3.0, 3.0)
     yaw = h + rng.uniform(-0.6, 0.6, 2)
     accel = np.where(rng.random(2) < 0.5, 0.0, -rng.uniform(0.1, 3.0, 2))

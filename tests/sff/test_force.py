@@ -1,8 +1,7 @@
-"""The smooth potential: convergence to the exact one, autograd force vs finite differences,
+"""The smooth potential: convergence to the exact one, forward-mode force vs finite differences,
 constraint margin and control effects."""
 
 import numpy as np
-import torch
 from _sff_roads import make_states
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -20,6 +19,7 @@ from sffaudit.sff import (
     rho_dot_control_gradient,
     smooth_potential,
 )
+from sffaudit.sff.dual import Dual, seed
 from sffaudit.sff.kernels.geometry import rect_area
 from sffaudit.sff.lanes import frame_pose
 
@@ -30,7 +30,7 @@ WB = np.array([2.8, 2.8])
 def _crossing(lanes, rng):
     lane = np.array([0, 3])
     s = lanes.length_m[0] - rng.uniform(0, 12, 2)
-    x, y, h = frame_pose(lanes, None, lane, s, rng.uniform(-0.5, 0.5, 2))
+    x, y, h = frame_pose(lanes, lane, s, rng.uniform(-0.5, 0.5, 2))
     return make_states(x, y, h + rng.uniform(-0.1, 0.1, 2), rng.uniform(6, 12, 2),
                        rng.uniform(-1, 1, 2), lane)
 
@@ -107,14 +107,14 @@ def test_constraint_margin_and_control_effect(lanes):
     if ga[0, 3] > 1e-6:
         u = np.array([[2.0, proc[0, 1]]])
         assert constraint_margin(ga, x, u, proc[:1], WB[:1], cfg.tol)[0] < 0
-    # control Jacobian vs torch autograd of the dynamics
+    # control Jacobian vs central differences of the dynamics (and vs forward mode)
     u = np.array([[0.5, 0.2]])
     jac = control_jacobian(x, u, WB[:1])
-    ut = torch.tensor(u, requires_grad=True)
-    ft = dynamics(torch.tensor(x), ut, torch.tensor(WB[:1]))
-    auto = np.stack([torch.autograd.grad(ft[0, i], ut, retain_graph=True)[0][0].numpy()
-                     for i in range(4)])
-    np.testing.assert_allclose(jac[0], auto, atol=1e-12)
-    np.testing.assert_allclose(dynamics(x, u, WB[:1]), ft.detach().numpy(), atol=1e-12)
+    h = 1e-6
+    fd = np.stack([(dynamics(x, u + h * e, WB[:1]) - dynamics(x, u - h * e, WB[:1]))[0] / (2 * h)
+                   for e in np.eye(2)], 1)
+    np.testing.assert_allclose(jac[0], fd, atol=1e-8)
+    fwd = dynamics(Dual(x, np.zeros((2, *x.shape))), seed(u), WB[:1])
+    np.testing.assert_allclose(jac[0], fwd.tangent[:, 0, :].T, atol=1e-12)
     dd = rho_dot_control_gradient(ga, x, u, WB[:1])
     np.testing.assert_allclose(dd[0, 0], ga[0, 3])

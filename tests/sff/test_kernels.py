@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import shapely
-import torch
 from _sff_roads import grid_town, make_states, synthetic_series
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -27,7 +26,7 @@ from sffaudit.sff.kernels.geometry import distance, rect_area, stop_time
 from sffaudit.sff.lanes import frame_pose
 from sffaudit.sff.potential import spacetime_kernel
 from sffaudit.sff.procedure import poses
-from sffaudit.sff.smooth import smooth_pair_potential
+from sffaudit.sff.smooth import smooth_grads
 
 BRAKE = 5.0
 
@@ -223,7 +222,7 @@ def test_smooth_slice_selection_equals_shapely(lanes, procedure):
     rng = np.random.default_rng(7)
     lane = np.array([0, 0, 3, 3, 6, 0])
     s = lanes.length_m[lane] - rng.uniform(0, 14, 6)
-    x, y, h = frame_pose(lanes, None, lane, s, rng.uniform(-0.5, 0.5, 6))
+    x, y, h = frame_pose(lanes, lane, s, rng.uniform(-0.5, 0.5, 6))
     states = make_states(
         x, y, h + rng.uniform(-0.1, 0.1, 6), rng.uniform(4, 12, 6), rng.uniform(-1, 1, 6), lane
     )
@@ -251,13 +250,11 @@ def test_smooth_slice_selection_equals_shapely(lanes, procedure):
             assert hit[q, k] == (area > 0), (q, k, area)
         n_hit += int(hit[q, k])
     assert n_hit >= 10
-    xs = [torch.tensor(np.stack([rows.x[s_], rows.y[s_], rows.yaw[s_], rows.v[s_]], 1))
-          for s_ in (i, j)]
-    ab = smooth_pair_potential(rows, lt, cfg, i, j, xs[0], xs[1])
-    ba = smooth_pair_potential(rows, lt, cfg, j, i, xs[1], xs[0])
+    ab = smooth_grads(rows, lt, cfg, i, j)[0]
+    ba = smooth_grads(rows, lt, cfg, j, i)[0]
     # symmetric up to the quadrature error (A's support is integrated, clipped to B's box)
-    np.testing.assert_allclose(ab.numpy(), ba.numpy(), rtol=0.05, atol=1e-9)
-    assert np.count_nonzero(ab.numpy() > 0) >= 3
+    np.testing.assert_allclose(ab, ba, rtol=0.05, atol=1e-9)
+    assert np.count_nonzero(ab > 0) >= 3
 
 
 @pytest.mark.parametrize("procedure", ["brake-along-lane", "brake-straight"])
@@ -299,7 +296,7 @@ def test_ego_fast_path_equals_claimed_sets_potential(town, lanes, procedure):
     # crossroad left turn along the ego's route; and no map at all for brake-straight
     s = np.array([40.0, 35.0, 44.0])
     lane = np.array([0, 3, 0])
-    x, y, h = frame_pose(lanes, None, lane, s, np.array([0.2, -0.3, 0.0]))
+    x, y, h = frame_pose(lanes, lane, s, np.array([0.2, -0.3, 0.0]))
     states = make_states(x, y, h, [10, 9, 6], [0.5, 0.0, -1.0], lane)
     for road in (lanes, None) if procedure == "brake-straight" else (lanes,):
         hits += check(states, road, 0, np.full(3, cfg.reaction_s), np.array([0, 6, 5]), 0.37)

@@ -29,7 +29,7 @@ def _scenario(lanes, kind, rng):
     else:
         lane = np.array([0, 3])
         s = lanes.length_m[0] - rng.uniform(0, 25, 2)
-    x, y, h = frame_pose(lanes, None, lane, s, d)
+    x, y, h = frame_pose(lanes, lane, s, d)
     states = make_states(x, y, h + e, v, a, lane)
     paths = {0: np.array([0, 6, 5])} if kind == "turn" else None
     return states, paths

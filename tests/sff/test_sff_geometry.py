@@ -14,8 +14,8 @@ def test_lane_frame_inverse_is_exact(lanes):
         s = rng.uniform(-2, lanes.length_m[lane] + 2, 2000)
         d = rng.uniform(-1.7, 1.7, 2000)
         ln = np.full(2000, lane)
-        x, y, h = frame_pose(lanes, None, ln, s, d)
-        s2, d2, h2 = to_frame(lanes, None, ln, x, y)
+        x, y, h = frame_pose(lanes, ln, s, d)
+        s2, d2, h2 = to_frame(lanes, ln, x, y)
         np.testing.assert_allclose(s2, s, atol=1e-9)
         np.testing.assert_allclose(d2, d, atol=1e-9)
         np.testing.assert_allclose(h2, h, atol=1e-12)
@@ -23,7 +23,7 @@ def test_lane_frame_inverse_is_exact(lanes):
 
 def test_brake_along_lane_follows_curved_connector(lanes):
     # on the left-turn connector (lane 6), 2 m into it, on the centre line
-    x, y, h = frame_pose(lanes, None, np.array([6]), np.array([2.0]), np.array([0.0]))
+    x, y, h = frame_pose(lanes, np.array([6]), np.array([2.0]), np.array([0.0]))
     states = make_states(x, y, h, [9.0], [0.0], [6])
     cfg = SffConfig(reaction_s=0.3)
     c = claimed_sets(states, lanes, cfg, brake_mps2=np.array([3.0]), wheelbase_m=np.array([2.8]),
@@ -39,11 +39,11 @@ def test_brake_along_lane_follows_curved_connector(lanes):
     assert np.abs(ang).max() < 0.03
     assert np.ptp(c.yaw[0, :k]) > 1.0  # it really turned
     # a lateral offset blends away along the lane
-    xo, yo, _ = frame_pose(lanes, None, np.array([0]), np.array([30.0]), np.array([1.0]))
+    xo, yo, _ = frame_pose(lanes, np.array([0]), np.array([30.0]), np.array([1.0]))
     st2 = make_states(xo, yo, [0.2], [12.0], [0.0], [0])
     c2 = claimed_sets(st2, lanes, cfg, brake_mps2=np.array([3.0]), wheelbase_m=np.array([2.8]),
                       t0_s=0.0)
     k2 = c2.own_slices(0)
-    _, d_end, _ = to_frame(lanes, None, np.array([1]), c2.center[0, k2 - 1, :1],
+    _, d_end, _ = to_frame(lanes, np.array([1]), c2.center[0, k2 - 1, :1],
                            c2.center[0, k2 - 1, 1:])
     assert abs(d_end[0]) < 0.05

@@ -3,8 +3,8 @@
 - `binding_row`: the actor that kept the ego from its nominal, with the potential the audit
   recomputes from the log (a cut-in ghost binds as its actor, with the actor's own potential);
 - `pair_terms`: gap and closing speed of that pair;
-- `pair_force`: the safety force on the ego and the constraint margin of that pair (torch
-  gradient of the smooth potential, about 150 ms: only with `SffTuning.with_force`);
+- `pair_force`: the safety force on the ego and the constraint margin of that pair (the
+  forward-mode gradient of the smooth potential, `sff.smooth`: only with `SffTuning.with_force`);
 - `rationale`: one line saying why, from the nominal, the choice and the binding pair, and
   where the ego steers when it dodges sideways (`dodge.dodge_text`).
 """

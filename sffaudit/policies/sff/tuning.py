@@ -25,7 +25,7 @@ class SffTuning:
     """[select] Points of the coarse candidate grid over [-max brake, max accel] (>= 2)."""
     with_force: bool = False
     """[rationale] Compute the safety force and the constraint margin of the binding pair on
-    steps with rho > 0 (torch, about 150 ms a pair); zeros otherwise."""
+    steps with rho > 0 (the smooth potential's forward-mode gradient); zeros otherwise."""
     prune_slack_m: float = 3.0
     """[near] [m] Extra reach kept when pruning actors whose claims cannot reach the ego's."""
     pursuit_gain_s: float = 0.6
