@@ -20,6 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.lib.mixins import NDArrayOperatorsMixin
 
 # ufuncs whose output is piecewise constant: the result is a plain array
 _PLAIN = {
@@ -29,8 +30,9 @@ _PLAIN = {
 }  # fmt: skip
 
 
-class Dual:
-    """value (S) float64 and tangent (n, *S) float64 (module docstring)."""
+class Dual(NDArrayOperatorsMixin):
+    """value (S) float64 and tangent (n, *S) float64 (module docstring); the arithmetic and
+    comparison operators come from numpy's mixin, through `__array_ufunc__`."""
 
     __slots__ = ("value", "tangent")
     __array_priority__ = 100.0
@@ -71,52 +73,6 @@ class Dual:
 
     def __repr__(self) -> str:
         return f"Dual(value={self.value!r}, n_seeds={self.n_seeds})"
-
-    # operators go through the ufuncs -------------------------------------------------------
-    def __add__(self, o: Any) -> Any:
-        return np.add(self, o)
-
-    def __radd__(self, o: Any) -> Any:
-        return np.add(o, self)
-
-    def __sub__(self, o: Any) -> Any:
-        return np.subtract(self, o)
-
-    def __rsub__(self, o: Any) -> Any:
-        return np.subtract(o, self)
-
-    def __mul__(self, o: Any) -> Any:
-        return np.multiply(self, o)
-
-    def __rmul__(self, o: Any) -> Any:
-        return np.multiply(o, self)
-
-    def __truediv__(self, o: Any) -> Any:
-        return np.true_divide(self, o)
-
-    def __rtruediv__(self, o: Any) -> Any:
-        return np.true_divide(o, self)
-
-    def __mod__(self, o: Any) -> Any:
-        return np.remainder(self, o)
-
-    def __pow__(self, o: Any) -> Any:
-        return np.power(self, o)
-
-    def __neg__(self) -> Any:
-        return np.negative(self)
-
-    def __lt__(self, o: Any) -> Any:
-        return np.less(self, o)
-
-    def __le__(self, o: Any) -> Any:
-        return np.less_equal(self, o)
-
-    def __gt__(self, o: Any) -> Any:
-        return np.greater(self, o)
-
-    def __ge__(self, o: Any) -> Any:
-        return np.greater_equal(self, o)
 
     # numpy protocols ------------------------------------------------------------------------
     def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: Any, **kw: Any) -> Any:
