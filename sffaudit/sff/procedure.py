@@ -4,7 +4,8 @@
 procedure needs. `poses` evaluates footprint centres and headings at elapsed times, for numpy
 arrays or (differentiably in x, y, yaw, v, through `path_poses`) `dual.Dual`s.
 
-brake-along-lane: the actor's lane is `lane` (or the projection of its centre if -1); its lane
+brake-along-lane: the actor's lane is `lane` (or the projection of its centre if -1, unless that
+is farther than `OFF_LANE_M`: such a row brakes straight); its lane
 coordinates (s0, d0) and heading error e0 = yaw - H(s0) come from the exact inverse of the lane
 frame (`lanes.to_frame`). After travelling sigma(t) along the path the footprint sits at
 P(s0 + sigma, d0 w) with heading H(s0 + sigma) + e0 w, w = exp(-sigma / blend_m). The
@@ -30,6 +31,12 @@ from sffaudit.sff._xp import take_along, wrap_angle
 from sffaudit.sff.dual import primal
 from sffaudit.sff.kernels.claims import RowArrays, RowInputs, lane_args, row_args, rows_core
 from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
+
+OFF_LANE_M = 8.0
+"""[m] A row without a lane whose centre is farther than this from every lane centre line (two
+lane widths) brakes straight: it is on no lane, and braking along one a kilometre away would
+give its claim a reach (2 |d0|, the offset it blends out) spanning the map, so that every pair
+of such rows is evaluated (200 actors off the map: 2 million pair-steps, 15 s)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,8 +103,8 @@ def build_rows(
     if along_lane and lanes is not None and m:
         bad = (lane < 0) | (lane >= lanes.n_lanes)
         if np.any(bad):
-            proj, _, _, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
-            lane[bad] = proj
+            proj, _, d_m, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
+            lane[bad] = np.where(np.abs(d_m) <= OFF_LANE_M, proj, -1)
         along = lane >= 0
         lane = np.where(along, lane, 0)
         path_lanes = np.where(along[:, None], lanes.chain[lane], -1)

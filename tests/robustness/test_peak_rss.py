@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.robustness.peak_rss import Case, corpus, measure
+from tests.robustness import _hostile
+from tests.robustness.peak_rss import Case, _audit, corpus, measure
 
 REFUSED_MAX_MB = 400.0
 """Bound of a refusal [MB]: measured 250-260 for validation refusals, about 420 for the
@@ -46,8 +47,17 @@ with tempfile.TemporaryDirectory() as _tmp:  # the names only; the files are wri
 
 @pytest.fixture(scope="module")
 def cases() -> Iterator[dict[str, Case]]:
+    """The corpus, after one warm-up audit of a small stacked and a small off-map log in
+    their own processes: on a fresh clone the first process to run a numba kernel compiles
+    it (about 100-200 MB more, once, then cached on disk), which is not the input's cost."""
     with tempfile.TemporaryDirectory() as tmp:
-        yield {c.name: c for c in corpus(Path(tmp))}
+        folder = Path(tmp)
+        for name, data in (("warm_stacked.mcap", _hostile.stacked(n_steps=3, n_actors=4)),
+                           ("warm_off_map.mcap", _hostile.off_map(n_steps=3, n_actors=4))):
+            (folder / name).write_bytes(data)
+            warm = measure(Case(name, "warm-up", _audit(folder / name, folder)), 600.0)
+            assert warm.code == 0, warm
+        yield {c.name: c for c in corpus(folder)}
 
 
 @pytest.mark.slow
