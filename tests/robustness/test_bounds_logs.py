@@ -271,3 +271,18 @@ def test_many_short_contacts_refused_by_episode_count(tmp_path: Path) -> None:
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "11,175 vehicle contact episodes" in lines[0], lines
+
+
+def test_actors_far_off_every_lane_brake_straight() -> None:
+    """Actors 1 km from every lane (lane -1) claim braking straight, not along a lane a
+    kilometre away (`procedure.OFF_LANE_M`): their reach stays their stopping distance, so the
+    sound reach pruning keeps almost every pair-step from the exact potential (before: all
+    1,990,000 of 200 such actors over 100 steps were evaluated, 15-30 s)."""
+    from sffaudit.audit import audit
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "off_map.mcap"
+        path.write_bytes(_hostile.off_map(n_steps=10, n_actors=120))
+        pairs = audit(read(path)).summary["sff_pairs"]
+    assert pairs["pair_steps"] == 10 * 120 * 119 // 2, pairs
+    assert pairs["evaluated"] < pairs["pair_steps"] // 10, pairs
