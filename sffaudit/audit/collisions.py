@@ -19,12 +19,14 @@ MAX_CONTACT_EPISODES = 10_000
 benchmark run ends at the ego's first collision; the SUMO fixture has 7); tens of thousands are
 vehicles stacked on each other (1,000 on one spot are 499,500 episodes), which a per-collision
 blame and avoidability cannot audit in bounded time: such a log is refused."""
-MAX_CONTACT_PAIR_STEPS = 400_000
+MAX_CONTACT_PAIR_STEPS = 100_000
 """At most this many overlapping pair-steps per log (the sum of the episodes' durations). A
 real collision overlaps for a few steps (SUMO's `--collision.action warn` drives on through a
-few dozen); 51 cars stacked on one spot for 300 steps are 382,500, audited in about 10 s and
-450 MB; more (the same cars for 1,000 steps: 1,275,000) is refused before the SFF stage, whose
-pair tables grow with them (about 400 B per pair-step)."""
+few dozen): a 5000-step benchmark run has none to a few dozen, the SUMO fixture's 7 collisions
+a few hundred. 51 cars stacked on one spot for 60 steps are 76,500 and audited; for 300 steps
+(382,500, the issue's finding 16) the log is refused in about 3 s, before the SFF stage, whose
+pair tables grow with them (about 400 B per pair-step: 382,500 of them took an audit over
+500 MB in a fresh install)."""
 
 
 def find_collisions(

@@ -34,11 +34,12 @@ from sffaudit.sff.procedure import ProcedureRows, build_rows
 from sffaudit.sff.smooth import smooth_grads
 
 _FORCE_CHUNK = 4096
-MAX_POSITIVE_PAIR_STEPS = 400_000
+MAX_POSITIVE_PAIR_STEPS = 200_000
 """At most this many pair-steps with rho > 0 per log: each becomes a row of the pairs table
 (forces, margins) at about 400 B through the audit and its report, so the bound keeps an audit
-under 500 MB. A 5000-step town run has a few hundred to a few thousand; 51 cars stacked on one
-spot for 300 steps 382,500. A log over it is refused (`LogFormatError`) before the forces."""
+under 500 MB (382,500 of them peaked at 542-554 MB in a fresh install). A 5000-step town run
+has a few thousand (4,073 for autopilot, seed 123, high), the SUMO fixture 287. A log over it
+is refused (`LogFormatError`) before the forces."""
 
 
 @dataclass(frozen=True)

@@ -63,9 +63,10 @@ def corpus(folder: Path) -> list[Case]:
         "crafted tables": _hostile.crafted_tables(),
         "bomb": _hostile.bombs(),
         "off-map": {"off_map.mcap": _hostile.off_map()},
-        "stacked": {"stacked.mcap": _hostile.stacked()},
+        "stacked": {"stacked_60_steps.mcap": _hostile.stacked(n_steps=60)},
         "pile-up": {"pile_up.mcap": _hostile.stacked(n_steps=2, n_actors=1000)},
-        "long overlap": {"stacked_1000_steps.mcap": _hostile.stacked(n_steps=1000),
+        "long overlap": {"stacked.mcap": _hostile.stacked(),
+                         "stacked_1000_steps.mcap": _hostile.stacked(n_steps=1000),
                          "stacked_80_cars.mcap": _hostile.stacked(n_actors=80)},
     }
     for kind, files in classes.items():

@@ -177,19 +177,19 @@ bound leaves room for a slower or loaded CI machine and still catches a quadrati
 
 
 def test_stacked_actors_audit_in_bounded_time() -> None:
-    """51 cars stacked on one spot for 300 steps: every one of the 1,275 pairs overlaps at
-    every step (382,500 exact potentials and forces), all standing, audited in bounded CPU
-    time (`STACKED_AUDIT_MAX_S`)."""
+    """51 cars stacked on one spot for 60 steps: every one of the 1,275 pairs overlaps at
+    every step (76,500 exact potentials and forces, under `MAX_CONTACT_PAIR_STEPS`), all
+    standing, audited in bounded CPU time (`STACKED_AUDIT_MAX_S`)."""
     with tempfile.TemporaryDirectory() as tmp:
         warm, path = Path(tmp) / "warm.mcap", Path(tmp) / "stacked.mcap"
         warm.write_bytes(_hostile.stacked(n_steps=3, n_actors=4))
-        path.write_bytes(_hostile.stacked())
+        path.write_bytes(_hostile.stacked(n_steps=60))
         code = AUDIT_CODE.replace("WARM", repr(str(warm)))
         results = _children({"stacked": path}, code)
     code_, _wall, _rss_mb, err = results["stacked"]
     assert code_ == 0 and "Traceback" not in err, err
     last = err.strip().splitlines()[-1].split()
-    assert int(last[1]) == 300 * 51 * 50 // 2, last  # every pair-step has rho > 0
+    assert int(last[1]) == 60 * 51 * 50 // 2, last  # every pair-step has rho > 0
     assert float(last[-1]) <= STACKED_AUDIT_MAX_S, last
 
 
@@ -214,12 +214,12 @@ def test_pile_up_refused_before_the_sff_stage(tmp_path: Path) -> None:
     assert wall_s < 60.0, wall_s  # about 8 s here, most of it start-up and contact detection
 
 
-@pytest.mark.parametrize("shape", [(1000, 51), (300, 80)], ids=["51-cars-1000-steps",
-                                                                 "80-cars-300-steps"])
+@pytest.mark.parametrize("shape", [(300, 51), (1000, 51), (300, 80)],
+                         ids=["51-cars-300-steps", "51-cars-1000-steps", "80-cars-300-steps"])
 def test_long_stacking_refused_before_the_sff_stage(shape: tuple[int, int],
                                                     tmp_path: Path) -> None:
     """Cars stacked on one spot for longer, or more of them, than `MAX_CONTACT_PAIR_STEPS`
-    overlapping pair-steps allow (1,275,000 and 948,000): one line naming the log, exit 2,
+    overlapping pair-steps allow (382,500, 1,275,000, 948,000): one line naming the log, exit 2,
     nothing written, refused within seconds and far below 500 MB (measured about 330 MB)."""
     n_steps, n_actors = shape
     path = tmp_path / "stacked_long.mcap"

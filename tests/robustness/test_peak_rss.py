@@ -19,14 +19,13 @@ from tests.robustness.peak_rss import Case, _audit, corpus, measure
 REFUSED_MAX_MB = 400.0
 """Bound of a refusal [MB]: measured 250-260 for validation refusals, about 420 for the
 1,000-car pile-up (its contact detection runs before the refusal), the issue asks < 500."""
-AUDITED_MAX_MB = 650.0
-"""Bound of an audit of the corpus's valid pathological logs [MB]. Measured on 2026-12-25, after
-the forces left torch: 442 (stacked: 382,500 pair-steps with rho > 0) and 362 (off-map) in a
-long-lived checkout, but 542-554 and about 460 in a fresh clone with a freshly installed venv.
-The difference is clean file-backed pages (numba's libllvmlite.so alone: 53 MB resident in the
-old venv, 99 MB in the fresh one, same file), which `time -f %M` counts. Over the issue's
-500 MB in a fresh install, said so in the issue-18 note; the bound catches a blow-up (the 4 GB
-off-map projection of finding 13, torch's 711 MB autograd), not the page cache."""
+AUDITED_MAX_MB = 500.0
+"""Bound of an audit of the corpus's valid pathological logs [MB], the issue's. The peak counts
+clean file-backed pages, which depend on the page cache: numba's libllvmlite.so alone is 53 MB
+resident in a long-lived venv and 108 MB in a freshly installed one (same file). Measured on
+2026-12-25 in a fresh clone and venv: off-map 472; the stacked log of 51 cars for 300 steps
+(382,500 pair-steps with rho > 0) was 542-554 there (442 in the old venv), so it is refused
+now (`MAX_CONTACT_PAIR_STEPS`) and the audited stack is 60 steps long."""
 
 PER_CLASS = 2
 """Cases measured per class in the suite (a fresh process each, 2-10 s): the first two of every
