@@ -35,7 +35,7 @@ from sffaudit.sff.fast import state_columns
 from sffaudit.sff.kernels.claims import lane_args
 from sffaudit.sff.kernels.ego_rho import slice_grid
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.procedure import _route_path, build_rows
+from sffaudit.sff.procedure import _route_path, build_rows, frame_lanes
 
 
 def predict_trajectories(
@@ -255,19 +255,17 @@ def learned_rows_rho(states: ActorStates, near: np.ndarray, ego_row: int,
     """rho (C, K) [m^2 s] of the ego (row ego_row of `states`) against the claims `env` of
     the K rows `near`: `kernel.learned_rho_rows` on the state columns, the ego braking along
     its lane (`ego_path`, brake-along-lane) with reaction ego_reaction_s [s]; brake (N,)
-    [m/s^2] every row's procedure brake. Rows off the lane table are projected first (as
-    `procedure.build_rows` does; rare)."""
+    [m/s^2] every row's procedure brake. Rows off the lane table are projected first
+    (`procedure.frame_lanes`, as `build_rows` does; rare)."""
     sel = np.append(near, ego_row)
     lane = states.lane[sel].astype(np.int64)
     ego_along = config.procedure == "brake-along-lane" and lanes is not None
     n_path = 1 if lanes is None else lanes.chain.shape[1]
     route = np.full(n_path, -1, dtype=np.int64)
     if lanes is not None:
-        bad = (lane < 0) | (lane >= lanes.n_lanes)
-        bad[-1] &= ego_along
-        if np.any(bad):
-            xy = np.stack([states.x[sel][bad], states.y[sel][bad]], 1)
-            lane[bad] = lanes.road_map.project(xy, states.yaw[sel][bad])[0]
+        framed = frame_lanes(lanes, lane, states.x[sel], states.y[sel], states.yaw[sel])
+        framed[-1] = framed[-1] if ego_along else lane[-1]  # the ego's, only braking along
+        lane = framed
         if ego_path is not None and ego_along and lane[-1] >= 0:
             route = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
     rows = LearnedRows(sel.astype(np.int64), lane, np.ascontiguousarray(brake[sel]),

@@ -19,7 +19,7 @@ from sffaudit.sff.kernels.ego_rho import (
     slice_grid,
 )
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.procedure import _route_path
+from sffaudit.sff.procedure import _route_path, frame_lanes
 
 
 def state_columns(st: ActorStates) -> StateColumns:
@@ -61,13 +61,8 @@ def ego_rho_for_accels(
     sel = np.append(near, ego_row)
     lane = states.lane[sel].astype(np.int64)
     along_lane = config.procedure == "brake-along-lane" and lanes is not None
-    if along_lane:
-        bad = (lane < 0) | (lane >= lanes.n_lanes)
-        if np.any(bad):  # rare: project like build_rows does
-            proj, _, _, _ = lanes.road_map.project(
-                np.stack([states.x[sel][bad], states.y[sel][bad]], 1), states.yaw[sel][bad]
-            )
-            lane[bad] = proj
+    if along_lane:  # rare: rows off the lane table are projected as build_rows does
+        lane = frame_lanes(lanes, lane, states.x[sel], states.y[sel], states.yaw[sel])
     n_path = lanes.chain.shape[1] if lanes is not None else 1
     route = np.full(n_path, -1, dtype=np.int64)
     if ego_path is not None and along_lane and lane[-1] >= 0:

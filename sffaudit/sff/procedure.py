@@ -101,10 +101,7 @@ def build_rows(
     n_path = 1 if lanes is None else lanes.chain.shape[1]
     path_lanes = np.full((m, n_path), -1, dtype=np.int64)
     if along_lane and lanes is not None and m:
-        bad = (lane < 0) | (lane >= lanes.n_lanes)
-        if np.any(bad):
-            proj, _, d_m, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
-            lane[bad] = np.where(np.abs(d_m) <= OFF_LANE_M, proj, -1)
+        lane = frame_lanes(lanes, lane, x, y, yaw)
         along = lane >= 0
         lane = np.where(along, lane, 0)
         path_lanes = np.where(along[:, None], lanes.chain[lane], -1)
@@ -129,6 +126,20 @@ def build_rows(
         path_lanes=path_lanes, path_off=fr.path_off, s0=fr.s0, d0=fr.d0, e0=fr.e0,
         stop_t_s=t0_s + fr.stop_s, reach_m=fr.reach_m,
     )
+
+
+def frame_lanes(lanes: LaneTable, lane: np.ndarray, x: np.ndarray, y: np.ndarray,
+                yaw: np.ndarray) -> np.ndarray:
+    """The frame lane (M,) int64 of rows with logged lanes `lane` (M,) at x, y [m], yaw [rad]:
+    the logged lane where it is in the table, else the projection of the centre onto the
+    nearest lane of a compatible heading, else -1 (none, or farther than `OFF_LANE_M`: the
+    row brakes straight). One rule for the audit's rows and the policies' fast paths."""
+    lane = np.asarray(lane, dtype=np.int64).copy()
+    bad = (lane < 0) | (lane >= lanes.n_lanes)
+    if np.any(bad):
+        proj, _, d_m, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
+        lane[bad] = np.where(np.abs(d_m) <= OFF_LANE_M, proj, -1)
+    return lane
 
 
 def _route_path(lanes: LaneTable, lane: int, seq: np.ndarray, n_path: int) -> np.ndarray:
