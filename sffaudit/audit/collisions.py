@@ -22,11 +22,11 @@ blame and avoidability cannot audit in bounded time: such a log is refused."""
 MAX_CONTACT_PAIR_STEPS = 100_000
 """At most this many overlapping pair-steps per log (the sum of the episodes' durations). A
 real collision overlaps for a few steps (SUMO's `--collision.action warn` drives on through a
-few dozen): a 5000-step benchmark run has none to a few dozen, the SUMO fixture's 7 collisions
-a few hundred. 51 cars stacked on one spot for 60 steps are 76,500 and audited; for 300 steps
-(382,500, the issue's finding 16) the log is refused in about 3 s, before the SFF stage, whose
-pair tables grow with them (about 400 B per pair-step: 382,500 of them took an audit over
-500 MB in a fresh install)."""
+few dozen): measured 0-240 in 5000-step benchmark runs (NPC-NPC contacts included), 1 in a
+`none` run (it ends at its crash), 56 in the SUMO fixture (7 collisions). 51 cars stacked on
+one spot for 60 steps are 76,500 and audited; for 300 steps (382,500, the issue's finding 16)
+the log is refused in about 3 s, before the SFF stage, whose pair tables grow with them (about
+400 B per pair-step: 382,500 of them took an audit over 500 MB in a fresh install)."""
 
 
 def find_collisions(

@@ -8,8 +8,8 @@ differentiates itself when handed a `Dual`: `np.cos(d)`, `d * a`, `np.where(m, d
 are piecewise constant). The smooth safety force (`smooth.smooth_grads`) seeds the four state
 components of each actor, so the audit needs no autograd engine (and no torch in memory).
 
-Conventions at kinks follow the one-sided rules of the usual autograd engines: `clip` passes the
-tangent where lo <= x <= hi (inclusive, so a car at exactly v = 0 keeps d/dv of its claim),
+Conventions at kinks are torch autograd's (the engine the audit's forces used before): `clip`
+passes the tangent where lo <= x <= hi (inclusive, so a car at exactly v = 0 keeps d/dv),
 `minimum` / `maximum` split the tangent evenly on ties (so two standing cars with equal stop
 times share d end / dx, as a central difference does), `sqrt` has tangent 0 at 0.
 """
