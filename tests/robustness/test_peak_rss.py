@@ -23,7 +23,7 @@ AUDITED_MAX_MB = 600.0
 """Bound of an audit of the corpus's valid pathological logs [MB]. The peak counts clean
 file-backed pages, which depend on the page cache: numba's libllvmlite.so alone is 53 MB
 resident in a long-lived venv and 108 MB in a freshly installed one (same file). Measured on
-2026-12-25 after the forces left torch: off-map 362 and a 60-step stack of 51 cars about 410
+2026-12-25 after the forces left torch: off-map 362 and a 60-step stack of 51 cars 399
 in the long-lived venv; 472 and 513 in a fresh clone and venv, where the sample's audit is 473
 and the SUMO fixture's 493. The issue asks 500: met in the first setting, not in the second
 (the issue-18 note); the bound catches a blow-up (the 4 GB off-map projection of finding 13,
