@@ -21,8 +21,9 @@ REFUSED_MAX_MB = 400.0
 1,000-car pile-up (its contact detection runs before the refusal), the issue asks < 500."""
 AUDITED_MAX_MB = 600.0
 """Bound of an audit of the corpus's valid pathological logs [MB]. The peak counts clean
-file-backed pages, which depend on the page cache: numba's libllvmlite.so alone is 53 MB
-resident in a long-lived venv and 108 MB in a freshly installed one (same file). Measured on
+file-backed pages, which depend on the page cache: at the end of the sample's audit numba's
+libllvmlite.so is 68 MB resident in a long-lived venv and 108 MB in a freshly installed one
+(same file; anonymous memory and heap are 179 MB in both). Measured on
 2026-12-25 after the forces left torch: off-map 362 and a 60-step stack of 51 cars 399
 in the long-lived venv; 472 and 513 in a fresh clone and venv, where the sample's audit is 473
 and the SUMO fixture's 493. The issue asks 500: met in the first setting, not in the second
