@@ -36,7 +36,8 @@ OFF_LANE_M = 8.0
 """[m] A row without a lane whose centre is farther than this from every lane centre line (two
 lane widths) brakes straight: it is on no lane, and braking along one a kilometre away would
 give its claim a reach (2 |d0|, the offset it blends out) spanning the map, so that every pair
-of such rows is evaluated (200 actors off the map: 2 million pair-steps, 15 s)."""
+of such rows is evaluated (200 actors off the map for 100 steps: all 1,990,000 pair-steps, 20 s
+of CPU in the audit; 39,700 and 0.1 s with this bound)."""
 
 
 @dataclass(frozen=True, eq=False)
