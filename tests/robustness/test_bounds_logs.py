@@ -277,7 +277,7 @@ def test_actors_far_off_every_lane_brake_straight() -> None:
     """Actors 1 km from every lane (lane -1) claim braking straight, not along a lane a
     kilometre away (`procedure.OFF_LANE_M`): their reach stays their stopping distance, so the
     sound reach pruning keeps almost every pair-step from the exact potential (before: all
-    1,990,000 of 200 such actors over 100 steps were evaluated, 15-30 s)."""
+    1,990,000 of 200 such actors over 100 steps were evaluated, 20 s of CPU)."""
     from sffaudit.audit import audit
 
     with tempfile.TemporaryDirectory() as tmp:
