@@ -32,10 +32,10 @@ from sffaudit.predictor.raster_states import rasterize_states
 from sffaudit.sff.claims import Claims, first_slice, n_slices
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.fast import state_columns
-from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.claims import lane_args, route_lanes
 from sffaudit.sff.kernels.ego_rho import slice_grid
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.procedure import _route_path, build_rows, frame_lanes
+from sffaudit.sff.procedure import build_rows, frame_lanes
 
 
 def predict_trajectories(
@@ -267,7 +267,7 @@ def learned_rows_rho(states: ActorStates, near: np.ndarray, ego_row: int,
         framed[-1] = framed[-1] if ego_along else lane[-1]  # the ego's, only braking along
         lane = framed
         if ego_path is not None and ego_along and lane[-1] >= 0:
-            route = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
+            route = route_lanes(np.asarray(ego_path, np.int64), int(lane[-1]), lanes.chain)
     rows = LearnedRows(sel.astype(np.int64), lane, np.ascontiguousarray(brake[sel]),
                        float(ego_reaction_s), ego_along, route,
                        ego_path is not None and ego_along)

@@ -9,7 +9,7 @@ import numpy as np
 
 from sffaudit.log.types import ActorStates
 from sffaudit.sff.config import SffConfig
-from sffaudit.sff.kernels.claims import lane_args
+from sffaudit.sff.kernels.claims import lane_args, route_lanes
 from sffaudit.sff.kernels.ego_rho import (
     EgoRows,
     GatherSpec,
@@ -19,7 +19,7 @@ from sffaudit.sff.kernels.ego_rho import (
     slice_grid,
 )
 from sffaudit.sff.lanes import LaneTable
-from sffaudit.sff.procedure import _route_path, frame_lanes
+from sffaudit.sff.procedure import frame_lanes
 
 
 def state_columns(st: ActorStates) -> StateColumns:
@@ -66,7 +66,7 @@ def ego_rho_for_accels(
     n_path = lanes.chain.shape[1] if lanes is not None else 1
     route = np.full(n_path, -1, dtype=np.int64)
     if ego_path is not None and along_lane and lane[-1] >= 0:
-        route = _route_path(lanes, int(lane[-1]), np.asarray(ego_path), n_path)
+        route = route_lanes(np.asarray(ego_path, np.int64), int(lane[-1]), lanes.chain)
     cols = (
         np.ascontiguousarray(q[sel], dtype=np.float64)
         for q in (

@@ -29,7 +29,14 @@ import numpy as np
 from sffaudit.sff import profile
 from sffaudit.sff._xp import take_along, wrap_angle
 from sffaudit.sff.dual import primal
-from sffaudit.sff.kernels.claims import RowArrays, RowInputs, lane_args, row_args, rows_core
+from sffaudit.sff.kernels.claims import (
+    RowArrays,
+    RowInputs,
+    lane_args,
+    route_lanes,
+    row_args,
+    rows_core,
+)
 from sffaudit.sff.lanes import LaneTable, frame_pose, to_frame
 
 OFF_LANE_M = 8.0
@@ -108,7 +115,8 @@ def build_rows(
         path_lanes = np.where(along[:, None], lanes.chain[lane], -1)
         for row, seq in (paths or {}).items():
             if along[row]:
-                path_lanes[row] = _route_path(lanes, int(lane[row]), np.asarray(seq), n_path)
+                path_lanes[row] = route_lanes(np.asarray(seq, np.int64), int(lane[row]),
+                                              lanes.chain)
     else:
         lane = np.zeros(m, dtype=np.int64)
     half_len = 0.5 * length_m + margin_m
@@ -141,20 +149,6 @@ def frame_lanes(lanes: LaneTable, lane: np.ndarray, x: np.ndarray, y: np.ndarray
         proj, _, d_m, _ = lanes.road_map.project(np.stack([x[bad], y[bad]], 1), yaw[bad])
         lane[bad] = np.where(np.abs(d_m) <= OFF_LANE_M, proj, -1)
     return lane
-
-
-def _route_path(lanes: LaneTable, lane: int, seq: np.ndarray, n_path: int) -> np.ndarray:
-    """Path lanes for a route: from `lane`'s position in `seq` on (or `lane` then `seq` if the
-    route does not contain it), continued by the default chain, cut to n_path lanes."""
-    hits = np.flatnonzero(seq == lane)
-    route = seq[hits[0]:] if hits.size else np.concatenate([[lane], seq])
-    route = route[:n_path].astype(np.int64)
-    out = np.full(n_path, -1, dtype=np.int64)
-    out[: route.size] = route
-    if route.size < n_path:
-        tail = lanes.chain[int(route[-1])][1 : n_path - route.size + 1]
-        out[route.size : route.size + tail.size] = tail
-    return out
 
 
 def poses(

@@ -1,10 +1,11 @@
-"""The lane frame's exact inverse and brake-along-lane on a curve (the box overlap is tested
-against shapely in test_kernels.py)."""
+"""The lane frame's exact inverse, brake-along-lane on a curve and the route as a claim path
+(the box overlap is tested against shapely in test_kernels.py)."""
 
 import numpy as np
 from _sff_roads import make_states
 
 from sffaudit.sff import SffConfig, claimed_sets
+from sffaudit.sff.kernels.claims import route_lanes
 from sffaudit.sff.lanes import frame_pose, to_frame
 
 
@@ -47,3 +48,20 @@ def test_brake_along_lane_follows_curved_connector(lanes):
     _, d_end, _ = to_frame(lanes, np.array([1]), c2.center[0, k2 - 1, :1],
                            c2.center[0, k2 - 1, 1:])
     assert abs(d_end[0]) < 0.05
+
+
+def test_route_lanes_from_the_lane_on_then_the_default_chain(lanes):
+    """`route_lanes`: the route from the row's lane on; the lane first when the route misses
+    it; cut to the chain's width; continued by the default chain of the last route lane."""
+    chain = lanes.chain
+    p = chain.shape[1]
+    first = int(np.flatnonzero(chain[:, 2] >= 0)[0])  # a lane with two successors
+    route = chain[first, :3].astype(np.int64)
+    got = route_lanes(route, int(route[1]), chain)
+    assert got[:2].tolist() == route[1:].tolist()
+    assert got[2:].tolist() == chain[int(route[2]), 1 : p - 1].tolist()
+    other = int(next(q for q in range(lanes.n_lanes) if q not in route))
+    got = route_lanes(route, other, chain)
+    assert got[:4].tolist() == [other, *route.tolist()][: min(4, p)]
+    long = np.tile(route, p)
+    assert route_lanes(long, int(route[0]), chain).tolist() == long[:p].tolist()

@@ -104,6 +104,34 @@ def lane_args(lanes: Any) -> LaneArrays:
     )
 
 
+@njit(cache=True)
+def route_lanes(seq: np.ndarray, lane: int, chain: np.ndarray) -> np.ndarray:
+    """Path lanes (P,) int64 of a row on `lane` following the route `seq` (S,) int64: the route
+    from lane's position in it on (or `lane` then the route, if the route does not contain it),
+    cut to P = chain.shape[1] lanes and continued by the default chain of its last lane, -1
+    padded. The one rule for the ego's route as a claim path (`procedure.build_rows`, the sff
+    fast path, the learned claims, `ego_rho.ego_rows_rho_gather`)."""
+    n_path = chain.shape[1]
+    start = -1
+    for q in range(seq.shape[0]):
+        if seq[q] == lane:
+            start = q
+            break
+    route = np.full(n_path, -1, np.int64)
+    cnt = 0
+    if start < 0:
+        route[0] = lane
+        cnt = 1
+        start = 0
+    while cnt < n_path and start < seq.shape[0]:
+        route[cnt] = seq[start]
+        cnt += 1
+        start += 1
+    for q in range(cnt, n_path):
+        route[q] = chain[route[cnt - 1], q - cnt + 1]
+    return route
+
+
 @njit(cache=True, inline="always")
 def _nz(a: float) -> float:
     return 1e-12 if abs(a) < 1e-12 else a

@@ -23,6 +23,7 @@ from sffaudit.sff.kernels.claims import (
     RowArrays,
     RowInputs,
     fill_poses,
+    route_lanes,
     rows_core,
 )
 from sffaudit.sff.kernels.geometry import distance, stop_time
@@ -194,29 +195,11 @@ def ego_rows_rho(
 
 @njit(cache=True)
 def _route_lanes(gs: GatherSpec, lane_ego: int, chain: np.ndarray) -> np.ndarray:
-    """The ego's path lanes (P,) (`procedure._route_path`): its route from its lane on (or its
-    lane then the route), continued by the default chain, -1 padded."""
-    n_path = chain.shape[1]
-    route = np.full(n_path, -1, np.int64)
+    """The ego's path lanes (P,): `claims.route_lanes` of its route when it has one and brakes
+    along its lane, else -1."""
     if not (gs.has_route and gs.along_lane):
-        return route
-    ego_seq = gs.ego_seq
-    start = -1
-    for q in range(ego_seq.shape[0]):
-        if ego_seq[q] == lane_ego:
-            start = q
-            break
-    seq = (
-        ego_seq[start:].astype(np.int64)
-        if start >= 0
-        else np.concatenate((np.array([lane_ego], np.int64), ego_seq.astype(np.int64)))
-    )
-    cnt = min(seq.shape[0], n_path)
-    for q in range(cnt):
-        route[q] = seq[q]
-    for q in range(cnt, n_path):
-        route[q] = chain[route[cnt - 1], q - cnt + 1]
-    return route
+        return np.full(chain.shape[1], -1, np.int64)
+    return route_lanes(gs.ego_seq.astype(np.int64), lane_ego, chain)
 
 
 @njit(cache=True)
