@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from sffaudit.sff import profile
-from sffaudit.sff.claims import first_slice
+from sffaudit.sff.claims import end_time, first_slice
 from sffaudit.sff.config import SffConfig
 from sffaudit.sff.dual import Dual, primal, seed, tangent_of
 from sffaudit.sff.kernels.claims import lane_args
@@ -143,15 +143,14 @@ def _states(rows: ProcedureRows, sel: np.ndarray) -> np.ndarray:
 
 def _end_s(rows: ProcedureRows, config: SffConfig, ia: np.ndarray, ib: np.ndarray,
            t0: np.ndarray, va: Any, vb: Any) -> Any:
-    """End [s] of each pair's smooth window: t0 + the later stop + tail_s, at most t0 +
-    max_horizon_s (P,), for speeds va, vb (P,) [m/s]; a Dual if a speed is one."""
+    """End [s] of each pair's smooth window (`claims.end_time`, the exact potential's rule) for
+    speeds va, vb (P,) [m/s]; a Dual if a speed is one."""
 
-    def stop_elapsed(v: Any, sel: np.ndarray) -> Any:
+    def stop_at(v: Any, sel: np.ndarray) -> Any:
         v = np.clip(v, 0.0, None)
-        return profile.stop_time(v, rows.a[sel], rows.reaction_s[sel], rows.brake_mps2[sel])
+        return t0 + profile.stop_time(v, rows.a[sel], rows.reaction_s[sel], rows.brake_mps2[sel])
 
-    later = np.maximum(stop_elapsed(va, ia), stop_elapsed(vb, ib))
-    return np.minimum(t0 + later + config.tail_s, t0 + config.max_horizon_s)
+    return end_time(stop_at(va, ia), stop_at(vb, ib), t0, config)
 
 
 def _arc_m(rows: ProcedureRows, v: Dual, sel: np.ndarray, pp: np.ndarray, tau_s: np.ndarray
