@@ -133,7 +133,7 @@ def _audit(
         "pruned_reach_discs": pair_steps - int(ra.shape[0]),
         "pruned_reach_window": n_window,
         "evaluated": int(ra.shape[0]) - n_window,
-        "positive": int(hit.sum()),
+        "positive": n_positive,
     }
     ra, rb, rho = ra[hit], rb[hit], rho[hit]
     ga = np.full((ra.shape[0], 4), np.nan)

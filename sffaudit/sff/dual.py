@@ -54,22 +54,9 @@ class Dual(NDArrayOperatorsMixin):
     def n_seeds(self) -> int:
         return int(self.tangent.shape[0])
 
-    def __len__(self) -> int:
-        return len(self.value)
-
     def __getitem__(self, idx: Any) -> Dual:
         key = idx if isinstance(idx, tuple) else (idx,)
         return Dual(self.value[idx], self.tangent[(slice(None), *key)])
-
-    def reshape(self, *shape: Any) -> Dual:
-        v = self.value.reshape(*shape)
-        return Dual(v, self.tangent.reshape(self.n_seeds, *v.shape))
-
-    def sum(self, axis: int | None = None) -> Dual:
-        if axis is None:
-            return Dual(self.value.sum(), self.tangent.reshape(self.n_seeds, -1).sum(1))
-        ax = axis % self.ndim
-        return Dual(self.value.sum(ax), self.tangent.sum(ax + 1))
 
     def __repr__(self) -> str:
         return f"Dual(value={self.value!r}, n_seeds={self.n_seeds})"
@@ -221,6 +208,4 @@ _FUNCTIONS: dict[Callable[..., Any], Callable[..., Any]] = {
     np.where: _where,
     np.clip: _clip,
     np.stack: _stack,
-    np.shape: lambda x: x.shape,
-    np.ndim: lambda x: x.ndim,
 }

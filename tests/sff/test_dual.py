@@ -18,7 +18,7 @@ def _composite(x):
     c = np.cos(a) * np.sin(b) + np.exp(-a / 3.0) - np.sqrt(b * b + 1.0) / (2.0 + a * a)
     c = c + np.tan(0.3 * a) * np.arctan(b) - np.abs(b - 10.0) + (a + 7.0) % 3.0
     c = np.where(a > b, c * a, c - b) + np.minimum(a, 2 * b) - np.maximum(b, -a) ** 2
-    return np.clip(c, -1e6, 1e6) + np.stack([a, b], 1).sum(1)
+    return np.clip(c, -1e6, 1e6) + np.stack([a, b], 1)[:, 1]
 
 
 @settings(max_examples=60, deadline=None)
